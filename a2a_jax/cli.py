@@ -1,0 +1,47 @@
+"""The ``a2a`` command line: ``a2a VERB [config=NAME_OR_PATH] [key=value ...]``.
+
+Each verb loads its config dataclass from ``configs/<verb's yaml>.yaml`` (or ``config=...``)
+with ``key=value`` overrides, then calls one library function. Verbs are imported lazily
+so ``a2a tasks`` does not pay for JAX compilation or torch imports.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+# verb -> ("module:function", one-line help). The function takes the argv overrides.
+VERBS: dict[str, tuple[str, str]] = {
+    "tasks": ("a2a_jax.envs.registry:cli_tasks", "list every task with its prompts"),
+    "demo": ("a2a_jax.envs.demo:cli_demo", "render a scripted-expert rollout to GIF/MP4, print success"),
+}
+
+
+def usage() -> str:
+    lines = ["usage: a2a VERB [config=NAME_OR_PATH] [key=value ...]", "", "verbs:"]
+    lines += [f"  {verb:<16} {help_}" for verb, (_, help_) in VERBS.items()]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] in ("-h", "--help", "help"):
+        print(usage())
+        return 0
+    verb, overrides = argv[0], argv[1:]
+    if verb not in VERBS:
+        print(f"a2a: unknown verb {verb!r}\n\n{usage()}", file=sys.stderr)
+        return 2
+    module, func = VERBS[verb][0].split(":")
+    from a2a_jax.config import ConfigError
+
+    try:
+        result = getattr(importlib.import_module(module), func)(overrides)
+    except ConfigError as e:
+        print(f"a2a {verb}: {e}", file=sys.stderr)
+        return 2
+    return int(result or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

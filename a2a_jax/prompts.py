@@ -1,0 +1,37 @@
+"""The paper's task/prompt table, read from ``configs/prompts.yaml``."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+from a2a_jax.config import read_yaml
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskPrompts:
+    task: str
+    domain: str  # "metaworld" | "dmc"
+    in_domain: str
+    animatediff: str
+    identifier: str  # DreamBooth prompt, e.g. "a [D] robot arm"
+    seen: bool  # demos of this task adapt the video models
+    eval: bool  # in the paper's evaluation tables
+
+
+@functools.cache
+def prompt_table() -> dict[str, TaskPrompts]:
+    table = {}
+    for domain, block in read_yaml("prompts").items():
+        for task, row in block["tasks"].items():
+            ident = row.get("identifier", block.get("identifier"))
+            table[task] = TaskPrompts(task, domain, row["in_domain"], row["animatediff"], ident,
+                                      bool(row["seen"]), bool(row["eval"]))
+    return table
+
+
+def prompts_for(task: str) -> TaskPrompts:
+    table = prompt_table()
+    if task not in table:
+        raise KeyError(f"no prompts for task {task!r}; known tasks: {sorted(table)}")
+    return table[task]
