@@ -13,8 +13,9 @@ Differences from the reference, both deliberate:
   float64, so a distance within float32 rounding of a branch threshold can pick the other side.
 
 Goal-hidden observations carry a zero goal, and the reach, assembly, coffee-push, door-close
-and soccer scripts read the goal: pass ``goal`` to :func:`expert_action` there (the reference
-experts on goal-hidden observations succeed 0/3 on reach, assembly and coffee-push).
+and soccer scripts read the goal: pass ``goal`` to :func:`expert_action` there. Measured with
+the reference experts over 3 seeds: goal-hidden reach, assembly, coffee-push 0/3, door-close
+2/3, soccer 3/3; goal-visible 3/3 on all five.
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ import jax
 import jax.numpy as jnp
 
 OBS_DIM = 39
-ACTION_DIM = 4
 
 
 def move(from_xyz: jax.Array, to_xyz: jax.Array, p) -> jax.Array:
