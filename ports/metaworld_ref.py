@@ -1,0 +1,72 @@
+"""The reference MetaWorld v3 package (PyPI ``metaworld==3.1.1``) on mujoco 3.17.
+
+metaworld 3.1.1 pins mujoco 3.3.0; on 3.17 its ``reset_mocap_welds`` writes 11 values into
+``eq_data`` rows that grew to ``mjNEQDATA == 12`` fields. :func:`patch_metaworld` makes it
+write the 11 it means (anchor 3, relative pose 7, torque scale 1) and keep the new field.
+"""
+
+from __future__ import annotations
+
+import functools
+import pathlib
+
+import numpy as np
+
+_WELD_DATA = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 5.0])
+
+
+@functools.cache
+def patch_metaworld():
+    """Imports metaworld with the mujoco>=3.17 eq_data fix applied; returns the module."""
+    import metaworld
+    import mujoco
+    from metaworld import sawyer_xyz_env
+
+    def reset_mocap_welds(self) -> None:
+        if self.model.nmocap > 0 and self.model.eq_data is not None:
+            for i in range(self.model.eq_data.shape[0]):
+                if self.model.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
+                    self.model.eq_data[i, : len(_WELD_DATA)] = _WELD_DATA
+
+    sawyer_xyz_env.SawyerMocapBase.reset_mocap_welds = reset_mocap_welds
+    return metaworld
+
+
+def asset_path(relative: str) -> pathlib.Path:
+    """``"sawyer_xyz/sawyer_drawer.xml"`` -> absolute path inside the installed package."""
+    patch_metaworld()
+    from metaworld.asset_path_utils import full_V3_path_for
+
+    return pathlib.Path(full_V3_path_for(relative))
+
+
+def make_reference_env(task: str, seed: int = 0, randomize: bool = True, **kwargs):
+    """The goal-hidden v3 env of ``task`` (our name, e.g. ``"door-open"``), as the paper used.
+
+    ``randomize`` re-draws object/goal positions at every ``reset()`` (as MetaWorld's
+    evaluation does across episodes); otherwise the positions drawn at construction stay.
+    """
+    patch_metaworld()
+    from metaworld.env_dict import ALL_V3_ENVIRONMENTS_GOAL_HIDDEN
+
+    key = f"{task}-v3-goal-hidden"
+    if key not in ALL_V3_ENVIRONMENTS_GOAL_HIDDEN:
+        raise KeyError(f"metaworld has no task {task!r} (looked for {key!r})")
+    env = ALL_V3_ENVIRONMENTS_GOAL_HIDDEN[key](seed=seed, **kwargs)
+    env._freeze_rand_vec = not randomize
+    return env
+
+
+def reference_policy(task: str):
+    """metaworld's scripted policy for ``task``: ``policy.get_action(obs) -> (4,)``."""
+    patch_metaworld()
+    from metaworld import policies
+
+    name = "Sawyer" + "".join(p.capitalize() for p in task.split("-")) + "V3Policy"
+    return getattr(policies, name)()
+
+
+def model_xml_path(task: str) -> pathlib.Path:
+    """The MJCF file that metaworld loads for ``task``."""
+    env = make_reference_env(task, randomize=False)
+    return pathlib.Path(env.model_name)
