@@ -1,0 +1,41 @@
+"""Diffusion core: noise schedules, ε-prediction loss, DDIM/DDPM sampling with classifier-free guidance."""
+
+from a2a_jax.diffusion.loss import diffusion_loss
+from a2a_jax.diffusion.sampling import (
+    SamplerConfig,
+    add_noise,
+    cfg,
+    continued_denoising,
+    ddim_loop,
+    ddim_sample,
+    ddim_step,
+    ddim_timesteps,
+    ddpm_step,
+    predict_x0,
+)
+from a2a_jax.diffusion.schedule import (
+    NoiseSchedule,
+    ScheduleConfig,
+    assert_same_schedule,
+    make_schedule,
+    schedule_from_config,
+)
+
+__all__ = [
+    "NoiseSchedule",
+    "SamplerConfig",
+    "ScheduleConfig",
+    "add_noise",
+    "assert_same_schedule",
+    "cfg",
+    "continued_denoising",
+    "ddim_loop",
+    "ddim_sample",
+    "ddim_step",
+    "ddim_timesteps",
+    "ddpm_step",
+    "diffusion_loss",
+    "make_schedule",
+    "predict_x0",
+    "schedule_from_config",
+]
