@@ -40,6 +40,10 @@ class ConvertOptions:
     # keep the `max_geom_pairs` closest geom pairs, per condim keep the deepest contacts.
     max_geom_pairs: int = 8
     max_contact_points: int = 32
+    # Physics-only model for MJX: visual mesh geoms become massless dots and their meshes are
+    # dropped (MJX carries every mesh's convex data through each call). The host renderer uses
+    # the model converted with ``physics_only=False``; both share ids and qpos layout.
+    physics_only: bool = True
 
 
 def robot_bodies(model: mujoco.MjModel, hand_body: str = "hand") -> list[int]:
@@ -117,6 +121,8 @@ def convert(xml_path: str | pathlib.Path, options: ConvertOptions = ConvertOptio
             spec.add_exclude(bodyname1="world", bodyname2=a)
             n_exclude += 1
     report["excluded_body_pairs"] = n_exclude
+    if options.physics_only:
+        _strip_visual_meshes(spec, original)
     for name in ("max_geom_pairs", "max_contact_points"):
         spec.add_numeric(name=name, data=[float(getattr(options, name))])
     spec.option.iterations = options.solver_iterations
@@ -130,6 +136,20 @@ def convert(xml_path: str | pathlib.Path, options: ConvertOptions = ConvertOptio
     data = mujoco.MjData(model)
     mujoco.mj_setConst(model, data)
     return model, report
+
+
+def _strip_visual_meshes(spec: mujoco.MjSpec, original: mujoco.MjModel) -> None:
+    used = set()
+    for g, geom in enumerate(spec.geoms):
+        if geom.type != _MESH:
+            continue
+        if _colliding(original, g):
+            used.add(geom.meshname)
+        else:
+            geom.type, geom.meshname, geom.size = mujoco.mjtGeom.mjGEOM_SPHERE, "", [1e-3, 0, 0]
+    for mesh in list(spec.meshes):
+        if mesh.name not in used:
+            spec.delete(mesh)
 
 
 def _check_same_tree(a: mujoco.MjModel, b: mujoco.MjModel) -> None:
