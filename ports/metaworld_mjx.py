@@ -25,6 +25,8 @@ import pathlib
 import mujoco
 import numpy as np
 
+from ports.metaworld_ref import WELD_DATA
+
 _CYL, _CAP, _BOX, _MESH = (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE,
                            mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_MESH)
 
@@ -135,6 +137,7 @@ def convert(xml_path: str | pathlib.Path, options: ConvertOptions = ConvertOptio
         getattr(model, field)[:] = getattr(original, field)
     data = mujoco.MjData(model)
     mujoco.mj_setConst(model, data)
+    reset_mocap_welds(model)  # after mj_setConst, which recomputes weld poses from qpos0
     return model, report
 
 
@@ -150,6 +153,14 @@ def _strip_visual_meshes(spec: mujoco.MjSpec, original: mujoco.MjModel) -> None:
     for mesh in list(spec.meshes):
         if mesh.name not in used:
             spec.delete(mesh)
+
+
+def reset_mocap_welds(model: mujoco.MjModel) -> None:
+    """What every metaworld env does at construction: weld the hand to the mocap body with an
+    identity relative pose (``SawyerMocapBase.reset_mocap_welds``)."""
+    for i in range(model.neq):
+        if model.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
+            model.eq_data[i, : len(WELD_DATA)] = WELD_DATA
 
 
 def _check_same_tree(a: mujoco.MjModel, b: mujoco.MjModel) -> None:

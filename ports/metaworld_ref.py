@@ -12,7 +12,8 @@ import pathlib
 
 import numpy as np
 
-_WELD_DATA = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 5.0])
+# metaworld's mocap weld: anchor (3), relative pose (pos 3, quat 4), torque scale (1).
+WELD_DATA = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 5.0])
 
 
 @functools.cache
@@ -26,7 +27,7 @@ def patch_metaworld():
         if self.model.nmocap > 0 and self.model.eq_data is not None:
             for i in range(self.model.eq_data.shape[0]):
                 if self.model.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
-                    self.model.eq_data[i, : len(_WELD_DATA)] = _WELD_DATA
+                    self.model.eq_data[i, : len(WELD_DATA)] = WELD_DATA
 
     sawyer_xyz_env.SawyerMocapBase.reset_mocap_welds = reset_mocap_welds
     return metaworld
@@ -70,3 +71,37 @@ def model_xml_path(task: str) -> pathlib.Path:
     """The MJCF file that metaworld loads for ``task``."""
     env = make_reference_env(task, randomize=False)
     return pathlib.Path(env.model_name)
+
+
+def task_constants(task: str, attrs: tuple[str, ...] = ()) -> dict:
+    """The reference env's constants for ``task``: hand/mocap bounds, reset space, init
+    config, frame skip, action scale, max path length, plus the named extra attributes."""
+    env = make_reference_env(task, randomize=False)
+    out = {
+        "xml": str(env.model_name),
+        "hand_init_pos": np.asarray(env.hand_init_pos, np.float64),
+        "hand_low": np.asarray(env.hand_low), "hand_high": np.asarray(env.hand_high),
+        "mocap_low": np.asarray(env.mocap_low), "mocap_high": np.asarray(env.mocap_high),
+        "rand_low": np.asarray(env._random_reset_space.low),
+        "rand_high": np.asarray(env._random_reset_space.high),
+        "hand_space_low": np.asarray(env._HAND_SPACE.low),
+        "hand_space_high": np.asarray(env._HAND_SPACE.high),
+        "frame_skip": int(env.frame_skip), "action_scale": float(env.action_scale),
+        "max_path_length": int(env.max_path_length), "target_radius": float(env.TARGET_RADIUS),
+        "init_config": {k: np.asarray(v) for k, v in env.init_config.items()},
+    }
+    for name in attrs:
+        if not hasattr(env, name):
+            raise AttributeError(f"metaworld env {task!r} has no attribute {name!r}")
+        value = getattr(env, name)
+        out[name] = np.asarray(value) if isinstance(value, (np.ndarray, list, tuple)) else value
+    return out
+
+
+def reference_state(env) -> dict:
+    """Physics state of a reference env: ``qpos``, ``qvel``, mocap, and the model fields
+    metaworld edits at reset (``body_pos``, ``site_pos``)."""
+    return {"qpos": env.data.qpos.copy(), "qvel": env.data.qvel.copy(),
+            "mocap_pos": env.data.mocap_pos.copy(), "mocap_quat": env.data.mocap_quat.copy(),
+            "ctrl": env.data.ctrl.copy(), "body_pos": env.model.body_pos.copy(),
+            "site_pos": env.model.site_pos.copy()}

@@ -1,0 +1,174 @@
+"""Batched MetaWorld v3 tasks in MJX, brax-style: ``reset(key, n_envs) -> State`` and
+``step(State, action (B, 4)) -> State``, jitted and vmapped over envs, no Python per env.
+
+Semantics follow ``metaworld.SawyerXYZEnv`` (goal hidden, as the paper): the action's xyz
+moves the mocap by ``action_scale`` (clipped to the mocap box), its last entry drives the
+fingers for ``frame_skip`` physics steps; the 39-dim observation is hand (3), gripper
+opening (1), objects (14, padded), the previous frame's 18, and a zero goal (3); reward and
+``success`` are the v3 reward functions; ``truncated`` at ``max_path_length``. A physics
+blow-up sets ``State.nonfinite`` and freezes that env at its last finite state with reward 0
+(metaworld's ``_did_see_sim_exception``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from a2a_jax.envs.metaworld.sim import ModelEdits, Sim
+from a2a_jax.envs.metaworld.task import INFO_KEYS, Task
+from a2a_jax.envs.metaworld.tasks import get_task
+
+OBS_DIM, ACTION_DIM, FRAME_DIM, OBJ_DIM = 39, 4, 18, 14
+
+
+@dataclasses.dataclass(frozen=True)
+class PhysicsConfig:
+    """Collision simplification and solver settings of the MJX port (see ports.metaworld_mjx)."""
+
+    impl: str = "jax"  # "jax" or "warp" (MuJoCo Warp, GPU, where installed)
+    solver_iterations: int = 10
+    ls_iterations: int = 10
+    max_geom_pairs: int = 8
+    max_contact_points: int = 32
+    max_mesh_vertices: int = 64
+
+
+@dataclasses.dataclass(frozen=True)
+class MetaWorldConfig:
+    task: str = "drawer-open"
+    physics: PhysicsConfig = PhysicsConfig()
+    hand_reset_steps: int = 50  # metaworld's _reset_hand
+    max_path_length: int | None = None  # None: metaworld's (500)
+
+
+@struct.dataclass
+class State:
+    """Batched env state; every leaf has a leading env axis (B, ...)."""
+
+    data: object  # mjx.Data
+    edits: ModelEdits
+    task_vars: dict
+    obs: jax.Array  # (B, 39)
+    reward: jax.Array  # (B,)
+    success: jax.Array  # (B,) bool, at this step
+    truncated: jax.Array  # (B,) bool
+    nonfinite: jax.Array  # (B,) bool: physics went non-finite; env frozen
+    steps: jax.Array  # (B,) int32, env steps since reset
+    info: dict  # MetaWorld's info keys, (B,) float32 each
+
+
+class MetaWorldEnv:
+    """One MetaWorld task, batched. Build with :func:`make_env`."""
+
+    def __init__(self, task: Task, sim: Sim, config: MetaWorldConfig):
+        self.task, self.sim, self.config = task, sim, config
+        self.max_path_length = config.max_path_length or int(sim.const["max_path_length"])
+        self.reset = jax.jit(self._reset, static_argnums=1)
+        self.step = jax.jit(self._step)
+
+    @property
+    def name(self) -> str:
+        return self.task.name
+
+    # ---- single env ----
+    def _frame(self, data) -> jax.Array:
+        """``_get_curr_obs_combined_no_goal``: (18,) hand, gripper opening, objects."""
+        sim = self.sim
+        hand = sim.body_xpos(data, "hand")
+        fingers = sim.body_xpos(data, "rightclaw") - sim.body_xpos(data, "leftclaw")
+        gripper = jnp.clip(jnp.linalg.norm(fingers) / 0.1, 0.0, 1.0)
+        pos, quat = self.task.objects(sim, data)
+        k = pos.shape[0] // 3
+        objs = jnp.concatenate([jnp.concatenate([pos[3 * i:3 * i + 3], quat[4 * i:4 * i + 4]]) for i in range(k)])
+        objs = jnp.zeros(OBJ_DIM, jnp.float32).at[: objs.shape[0]].set(objs)
+        return jnp.concatenate([hand, gripper[None], objs]).astype(jnp.float32)
+
+    def _clip_obs(self, obs):
+        low = jnp.asarray(self.sim.const["hand_space_low"], jnp.float32)
+        high = jnp.asarray(self.sim.const["hand_space_high"], jnp.float32)
+        obs = obs.at[0:3].set(jnp.clip(obs[0:3], low, high)).at[18:21].set(jnp.clip(obs[18:21], low, high))
+        return obs.at[3].set(jnp.clip(obs[3], -1, 1)).at[21].set(jnp.clip(obs[21], -1, 1))
+
+    def _observe(self, data, prev_frame):
+        frame = self._frame(data)
+        return self._clip_obs(jnp.concatenate([frame, prev_frame, jnp.zeros(3, jnp.float32)]))
+
+    def _pad_vars(self) -> dict:
+        """``init_left_pad``/``init_right_pad``: pad positions of the model's initial pose."""
+        data0 = self.sim.initial_data()
+        return {"init_left_pad": self.sim.body_xpos(data0, "leftpad"),
+                "init_right_pad": self.sim.body_xpos(data0, "rightpad")}
+
+    def reset_one(self, key) -> State:
+        sim = self.sim
+        data, edits, task_vars = self.task.reset(sim, key)
+        data = sim.kinematics(edits, data)
+        task_vars = {**task_vars, **self._pad_vars()}
+        frame = self._frame(data)
+        obs = self._observe(data, frame)
+        zeros = {k: jnp.float32(0) for k in INFO_KEYS}
+        return State(data=data, edits=edits, task_vars=task_vars, obs=obs, reward=jnp.float32(0),
+                     success=jnp.bool_(False), truncated=jnp.bool_(False), nonfinite=jnp.bool_(False),
+                     steps=jnp.int32(0), info=zeros)
+
+    def step_one(self, state: State, action) -> State:
+        sim, data = self.sim, state.data
+        xyz = jnp.clip(action[:3], -1.0, 1.0) * sim.const["action_scale"]
+        low = jnp.asarray(sim.const["mocap_low"], jnp.float32)
+        high = jnp.asarray(sim.const["mocap_high"], jnp.float32)
+        data = sim.set_mocap(data, jnp.clip(data.mocap_pos[0] + xyz, low, high))
+        data = sim.simulate(state.edits, data, jnp.stack([action[3], -action[3]]))
+        data = sim.kinematics(state.edits, data)
+        bad = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
+        nonfinite = state.nonfinite | bad
+        obs = self._observe(data, state.obs[:FRAME_DIM])
+        reward, info = self.task.evaluate(sim, data, state.task_vars, obs, action)
+        frozen = lambda new, old: jnp.where(nonfinite, old, new)
+        data = jax.tree_util.tree_map(frozen, data, state.data)
+        obs = frozen(obs, state.obs)
+        info = {k: jnp.where(nonfinite, 0.0, v) for k, v in info.items()}
+        steps = state.steps + 1
+        return state.replace(data=data, obs=obs, reward=jnp.where(nonfinite, 0.0, reward).astype(jnp.float32),
+                             success=(info["success"] > 0) & ~nonfinite,
+                             truncated=steps >= self.max_path_length, nonfinite=nonfinite,
+                             steps=steps, info=info)
+
+    # ---- batched, jitted ----
+    def _reset(self, key, n_envs: int) -> State:
+        return jax.vmap(self.reset_one)(jax.random.split(key, n_envs))
+
+    def _step(self, state: State, action) -> State:
+        action = jnp.asarray(action, jnp.float32)
+        if action.shape != state.obs.shape[:-1] + (ACTION_DIM,):
+            raise ValueError(f"action must have shape {state.obs.shape[:-1] + (ACTION_DIM,)} "
+                             f"(n_envs, {ACTION_DIM}), got {action.shape}")
+        return jax.vmap(self.step_one)(state, action)
+
+
+@functools.cache
+def _cached_env(config: MetaWorldConfig) -> MetaWorldEnv:
+    from ports.metaworld_mjx import ConvertOptions, convert
+    from ports.metaworld_ref import task_constants
+
+    task = get_task(config.task)
+    const = task_constants(config.task, task.attrs)
+    p = config.physics
+    options = ConvertOptions(max_mesh_vertices=p.max_mesh_vertices, solver_iterations=p.solver_iterations,
+                             ls_iterations=p.ls_iterations, max_geom_pairs=p.max_geom_pairs,
+                             max_contact_points=p.max_contact_points)
+    mj_model, _ = convert(const["xml"], options)
+    const["hand_reset_steps"] = config.hand_reset_steps
+    return MetaWorldEnv(task, Sim.create(mj_model, const, impl=p.impl), config)
+
+
+def make_env(task: str | MetaWorldConfig, **overrides) -> MetaWorldEnv:
+    """``make_env("door-open")`` or ``make_env(MetaWorldConfig(...))``; cached per config so
+    compiled functions are shared by every caller in a process."""
+    config = task if isinstance(task, MetaWorldConfig) else MetaWorldConfig(task=task, **overrides)
+    get_task(config.task)  # unknown names fail here, listing the valid ones
+    return _cached_env(config)
