@@ -186,10 +186,19 @@ class TrainState:
 
 
 def make_optimizer(cfg: OptimConfig) -> optax.GradientTransformation:
-    return optax.chain(
-        optax.clip_by_global_norm(cfg.grad_clip),
-        optax.adamw(cfg.lr, b1=cfg.b1, b2=cfg.b2, weight_decay=cfg.weight_decay),
+    """Clip + AdamW on the raveled parameter vector (a few fused ops instead of a few per leaf)."""
+    return optax.flatten(
+        optax.chain(
+            optax.clip_by_global_norm(cfg.grad_clip),
+            optax.adamw(cfg.lr, b1=cfg.b1, b2=cfg.b2, weight_decay=cfg.weight_decay),
+        )
     )
+
+
+def init_key(seed: int) -> jax.Array:
+    """Key for parameter init: the "rbg" PRNG (XLA RngBitGenerator) compiles ~6x faster than threefry
+    on CPU for the ~100 initialiser draws; the same seed gives the same init on a given backend."""
+    return jax.random.key(seed, impl="rbg")
 
 
 @functools.partial(jax.jit, static_argnames=("model", "optim", "text_len"))
@@ -359,7 +368,9 @@ def train(cfg: IndomainTrainConfig, dataset: LatentClips | None = None) -> Train
     model = IndomainUNet(cfg.model, dtype=PRECISIONS[cfg.precision])
     schedule = schedule_from_config(cfg.schedule)
     mgr = checkpoint_manager(run_dir, cfg.keep_checkpoints)
-    state = init_state(jax.random.key(cfg.seed), model=model, optim=cfg.optim, text_len=dataset.text.shape[1])
+    state = init_state(init_key(cfg.seed), model=model, optim=cfg.optim, text_len=dataset.text.shape[1])
+    device = jax.devices()[0]  # commit every input of train_step to one device: restored arrays are
+    state = jax.device_put(state, device)  # committed, and a committed/uncommitted mix would recompile
     latest = mgr.latest_step()
     if latest is not None and not cfg.resume:
         raise ConfigError(f"{run_dir} already has checkpoints (newest: step {latest}); pass resume=true or a new out_dir")
@@ -371,8 +382,7 @@ def train(cfg: IndomainTrainConfig, dataset: LatentClips | None = None) -> Train
     print(f"[indomain] {param_count(state.params) / 1e6:.2f}M parameters, {len(dataset.latents)} clips, "
           f"{cfg.steps} steps, batch {cfg.batch_size}, {cfg.precision}, out {run_dir}")
 
-    latents, text = jnp.asarray(dataset.latents), jnp.asarray(dataset.text)
-    seed = jnp.asarray(cfg.seed, jnp.int32)
+    latents, text, schedule, seed = jax.device_put((dataset.latents, dataset.text, schedule, np.int32(cfg.seed)), device)
     log = ScalarLog(run_dir, latest)
     start = int(state.step)
     losses: list[float] = []

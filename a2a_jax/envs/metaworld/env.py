@@ -69,7 +69,7 @@ class MetaWorldEnv:
         self.task, self.sim, self.config = task, sim, config
         self.max_path_length = config.max_path_length or int(sim.const["max_path_length"])
         self.reset = jax.jit(self._reset, static_argnums=1)
-        self.step = jax.jit(self._step)
+        self.step = jax.jit(self.step_batched)
 
     @property
     def name(self) -> str:
@@ -142,7 +142,8 @@ class MetaWorldEnv:
     def _reset(self, key, n_envs: int) -> State:
         return jax.vmap(self.reset_one)(jax.random.split(key, n_envs))
 
-    def _step(self, state: State, action) -> State:
+    def step_batched(self, state: State, action) -> State:
+        """Un-jitted batched step, for use inside a caller's jit / scan."""
         action = jnp.asarray(action, jnp.float32)
         if action.shape != state.obs.shape[:-1] + (ACTION_DIM,):
             raise ValueError(f"action must have shape {state.obs.shape[:-1] + (ACTION_DIM,)} "

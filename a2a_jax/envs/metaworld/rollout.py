@@ -1,0 +1,52 @@
+"""Batched rollouts of a policy in a MetaWorld env, as one jitted ``lax.scan``."""
+
+from __future__ import annotations
+
+import functools
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from a2a_jax.envs.metaworld.env import MetaWorldEnv, State
+from a2a_jax.envs.metaworld.experts import expert_action
+
+
+def expert_policy(task: str) -> Callable[[State], jax.Array]:
+    """The scripted expert as ``policy(state) -> action (B, 4)``; it is shown the true goal
+    (the observation hides it, and some scripts need it)."""
+    return lambda state: expert_action(task, state.obs, goal=state.task_vars["target_pos"])
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1, 3))
+def _scan(env: MetaWorldEnv, policy, state: State, steps: int):
+    def body(s, _):
+        s = env.step_batched(s, policy(s))
+        return s, (s.data.qpos, s.data.mocap_pos, s.success, s.reward)
+
+    return jax.lax.scan(body, state, None, length=steps)
+
+
+def rollout(env: MetaWorldEnv, policy, key, n_envs: int, steps: int):
+    """Returns ``(final_state, trace)``; ``trace`` holds per-step ``qpos`` (T, B, nq),
+    ``mocap_pos`` (T, B, 1, 3), ``success`` (T, B), ``reward`` (T, B)."""
+    state = env.reset(key, n_envs)
+    final, (qpos, mocap, success, reward) = _scan(env, policy, state, steps)
+    return final, {"qpos": qpos, "mocap_pos": mocap, "success": success, "reward": reward}
+
+
+def first_success(success) -> np.ndarray:
+    """(T, B) bool -> (B,) 1-based env step of first success, -1 where never."""
+    success = np.asarray(success)
+    hit = success.any(0)
+    return np.where(hit, success.argmax(0) + 1, -1)
+
+
+def expert_success(task: str, n_envs: int = 10, steps: int = 200, seed: int = 0, env=None):
+    """Runs the JAX expert on ``n_envs`` random inits; returns (B,) first-success steps."""
+    from a2a_jax.envs.metaworld.env import make_env
+
+    env = env or make_env(task)
+    _, trace = rollout(env, expert_policy(task), jax.random.PRNGKey(seed), n_envs, steps)
+    return first_success(trace["success"])

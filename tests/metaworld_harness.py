@@ -1,0 +1,70 @@
+"""Reference rollouts and state transfer for MetaWorld parity tests."""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from a2a_jax.envs.metaworld.env import make_env
+from a2a_jax.envs.metaworld.sim import ModelEdits
+from ports.metaworld_ref import make_reference_env, reference_policy, reference_state
+
+
+def reference_rollout(task: str, seed: int, steps: int):
+    """Rolls the goal-hidden reference env under its scripted policy (fed the true goal, since
+    some policies read it) and records every post-step state with obs, action, reward, info."""
+    env = make_reference_env(task, seed=seed, randomize=True)
+    policy = reference_policy(task)
+    obs, _ = env.reset()
+    records = []
+    tv_names = make_env(task).task.all_reference_vars()
+    for _ in range(steps):
+        policy_obs = obs.copy()
+        policy_obs[36:39] = env._target_pos
+        action = np.clip(policy.get_action(policy_obs), -1, 1).astype(np.float32)
+        obs, reward, _, _, info = env.step(action)
+        records.append({"state": reference_state(env), "obs": obs.copy(), "action": action,
+                        "reward": float(reward), "info": dict(info),
+                        "task_vars": {k: np.asarray(getattr(env, a), np.float32) for k, a in tv_names.items()}})
+    return records
+
+
+def stack(records):
+    """List of records -> dict of stacked arrays (leading record axis)."""
+    return jax.tree_util.tree_map(lambda *x: np.stack(x), *records)
+
+
+@functools.cache
+def evaluator(task: str):
+    """jitted (batched) ``(state, prev_frame, obs, action, task_vars) -> (our_obs, reward, info)``
+    on reference physics states, through our kinematics only."""
+    env = make_env(task)
+    sim = env.sim
+
+    def one(state, prev_frame, ref_obs, action, task_vars):
+        data = sim.initial_data().replace(qpos=state["qpos"], qvel=state["qvel"],
+                                          mocap_pos=state["mocap_pos"], mocap_quat=state["mocap_quat"])
+        edits = ModelEdits(body_pos=state["body_pos"], site_pos=state["site_pos"])
+        data = sim.kinematics(edits, data)
+        obs = env._observe(data, prev_frame)
+        tv = {**task_vars, **env._pad_vars()}
+        reward, info = env.task.evaluate(sim, data, tv, ref_obs, action)
+        return obs, reward, info
+
+    return jax.jit(jax.vmap(one))
+
+
+def compare(task: str, records):
+    """Returns (our_obs, ref_obs, our_reward, ref_reward, our_info, ref_info) as arrays."""
+    batch = stack(records)
+    state = {k: jnp.asarray(v, jnp.float32) for k, v in batch["state"].items()}
+    ref_obs = np.asarray(batch["obs"], np.float32)
+    obs, reward, info = evaluator(task)(state, jnp.asarray(ref_obs[:, 18:36]), jnp.asarray(ref_obs),
+                                        jnp.asarray(batch["action"]),
+                                        {k: jnp.asarray(v) for k, v in batch["task_vars"].items()})
+    ref_info = {k: np.asarray([r["info"][k] for r in records], np.float64) for k in info}
+    return np.asarray(obs), ref_obs, np.asarray(reward), np.asarray(batch["reward"]), \
+        {k: np.asarray(v) for k, v in info.items()}, ref_info

@@ -1,0 +1,160 @@
+"""In-domain latent video model and its trainer, on the tiny config (one compile of each jitted fn)."""
+
+import dataclasses
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from a2a_jax.config import load_config
+from a2a_jax.diffusion import cfg as guided, continued_denoising, make_schedule
+from a2a_jax.models import IndomainUNet, drop_text, eps_fn, init_params, param_count
+from a2a_jax.train.indomain import (
+    IndomainTrainConfig,
+    LatentClips,
+    checkpoint_manager,
+    cli_train_indomain,
+    init_key,
+    init_state,
+    load_indomain,
+    load_latent_cache,
+    save_latent_cache,
+    synthetic_clips,
+    train,
+)
+
+SCHED = make_schedule()
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    cfg = load_config(IndomainTrainConfig, "indomain_tiny", ["sample_every=0", "log_every=1000"])
+    data = synthetic_clips(8, cfg.model.frames, cfg.model.latent_size, 4, cfg.model.text_dim)
+    model = IndomainUNet(cfg.model)
+    state = init_state(init_key(0), model=model, optim=cfg.optim, text_len=4)
+    return cfg, data, model, state.params
+
+
+def _run(cfg, tmp_path, name, **kw):
+    return dataclasses.replace(cfg, out_dir=str(tmp_path / name), **kw)
+
+
+def test_paper_config_parameter_count():
+    cfg = load_config(IndomainTrainConfig, "indomain")
+    shapes = jax.eval_shape(lambda k: init_params(IndomainUNet(cfg.model), k), jax.random.key(0))
+    assert param_count(shapes) == 108_841_144  # paper: ~109M
+
+
+def test_wrong_latent_shapes_and_channels_are_named(tiny):
+    _, data, model, params = tiny
+    x = jnp.asarray(data.latents[:2, 1:])
+    frame, text, t = jnp.asarray(data.latents[:2, 0]), jnp.asarray(data.text[:2]), jnp.array([1, 2])
+    apply = lambda *a: model.apply({"params": params}, *a)
+    with pytest.raises(ValueError, match=r"x_t must be .*got \(2, 4, 3, 16, 16\)"):
+        apply(x.transpose(0, 4, 1, 2, 3), t, frame, text)  # channels-first
+    with pytest.raises(ValueError, match=r"got \(2, 3, 16, 16, 3\)"):
+        apply(x[..., :3], t, frame, text)
+    with pytest.raises(ValueError, match=r"cond_frame must be .*got \(2, 16, 16, 8\)"):
+        apply(x, t, jnp.concatenate([frame, frame], -1), text)
+    with pytest.raises(ValueError, match=r"text_emb must be .*got \(2, 4, 7\)"):
+        apply(x, t, frame, text[..., :7])
+    with pytest.raises(ValueError, match=r"t must be \(B,\)"):
+        apply(x, jnp.array(5), frame, text)
+    with pytest.raises(ValueError, match="latent cache clips are"):
+        LatentClips(data.latents[:, :, :8, :8], data.text, data.prompts).check_model(model.config)
+
+
+def test_cfg_weight_one_equals_the_conditional_prediction(tiny):
+    _, data, model, params = tiny
+    fn = eps_fn(model, params)
+    x = jax.random.normal(jax.random.key(1), data.latents[:2, 1:].shape)
+    cond = {"frame": jnp.asarray(data.latents[:2, 0]), "text": jnp.asarray(data.text[:2])}
+    t = jnp.array([100, 800])
+
+    @jax.jit  # one batched forward (XLA merges the identical ones inside the two guided calls)
+    def preds(x, t, cond):
+        both = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), drop_text(cond), cond)
+        e_u, e_c = jnp.split(fn(jnp.concatenate([x, x]), jnp.concatenate([t, t]), both), 2)
+        return e_c, e_u, guided(fn, 1.0, drop_text)(x, t, cond), guided(fn, 0.0, drop_text)(x, t, cond)
+
+    e_c, e_u, w1, w0 = preds(x, t, cond)
+    assert float(jnp.abs(e_c - e_u).mean()) > 1e-4  # the text matters, so the check below means something
+    np.testing.assert_allclose(w1, e_c, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(w0, e_u, rtol=1e-5, atol=1e-5)
+
+
+def test_cli_run_loss_falls_and_writes_logs_checkpoints_samples(tiny, tmp_path):
+    out = tmp_path / "cli"
+    assert cli_train_indomain(["config=indomain_tiny", f"out_dir={out}", "steps=60", "log_every=20",
+                               "ckpt_every=30", "sample_every=60", "sampler.num_steps=4"]) == 0
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in rows] == [20, 40, 60]
+    assert rows[-1]["loss"] < 0.6 * rows[0]["loss"], rows
+    assert (out / "metrics.csv").read_text().startswith("step,loss,grad_norm,steps_per_s")
+    assert sorted(p.name for p in (out / "checkpoints").iterdir() if p.name.isdigit()) == ["30", "60"]
+    assert (out / "samples" / "step_0000060.gif").stat().st_size > 0
+    model, params, cfg = load_indomain(out)
+    assert cfg.steps == 60 and model.config == tiny[2].config
+    assert jax.tree.structure(params) == jax.tree.structure(tiny[3])
+
+
+def test_killed_and_resumed_run_matches_an_uninterrupted_one_bit_exactly(tiny, tmp_path):
+    cfg, data, _, _ = tiny
+    cut = _run(cfg, tmp_path, "cut", steps=6, ckpt_every=3)
+    train(cut, data)  # "killed" after step 6
+    resumed = train(dataclasses.replace(cut, steps=12, resume=True), data)
+    straight = train(_run(cfg, tmp_path, "straight", steps=12, ckpt_every=3), data)
+    assert resumed.start_step == 6 and len(resumed.losses) == 6
+    np.testing.assert_array_equal(resumed.losses, straight.losses[6:])
+    for a, b in zip(jax.tree.leaves(resumed.state), jax.tree.leaves(straight.state)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(Exception, match="already has checkpoints"):
+        train(dataclasses.replace(cut, steps=14), data)
+    with pytest.raises(Exception, match="cannot resume .* seed"):
+        train(dataclasses.replace(cut, steps=14, resume=True, seed=1), data)
+
+
+def test_nan_loss_stops_naming_the_step_and_keeps_the_last_good_checkpoint(tiny, tmp_path):
+    cfg, data, model, _ = tiny
+    run = _run(cfg, tmp_path, "nan", steps=4, ckpt_every=2)
+    train(run, data)
+    poisoned = LatentClips(np.full_like(data.latents, np.nan), data.text, data.prompts)
+    with pytest.raises(FloatingPointError, match=r"step 5; stopped\. Last good checkpoint: step 4"):
+        train(dataclasses.replace(run, steps=8, resume=True), poisoned)
+    mgr = checkpoint_manager(tmp_path / "nan")
+    assert mgr.latest_step() == 4
+    mgr.close()
+    _, params, _ = load_indomain(tmp_path / "nan")
+    assert all(np.isfinite(np.asarray(p)).all() for p in jax.tree.leaves(params))
+
+
+def test_overfit_one_clip_reconstructs_it_by_continued_denoising(tiny, tmp_path):
+    cfg, data, model, init = tiny
+    one = LatentClips(np.repeat(data.latents[:1], 8, 0), np.repeat(data.text[:1], 8, 0), data.prompts[:1] * 8)
+    result = train(_run(cfg, tmp_path, "overfit", steps=200, ckpt_every=200), one)
+    clip = jnp.asarray(one.latents[:1])
+    cond = {"frame": clip[:, 0], "text": jnp.asarray(one.text[:1])}
+
+    @jax.jit
+    def recon(params, key):
+        return continued_denoising(eps_fn(model, params), SCHED, clip[:, 1:], cond, key=key, noise_level=400, num_steps=10)
+
+    err = lambda a: float(jnp.mean((a - clip[:, 1:]) ** 2))
+    trained, untrained, noisy = [], [], []
+    for i in range(4):
+        out, x_t = recon(result.state.params, jax.random.key(10 + i))
+        trained.append(err(out))
+        noisy.append(err(x_t))
+        untrained.append(err(recon(init, jax.random.key(10 + i))[0]))
+    assert np.mean(trained) < 0.3 * np.mean(noisy), (trained, noisy)
+    assert np.mean(trained) < 0.3 * np.mean(untrained), (trained, untrained)
+
+
+def test_latent_cache_round_trip(tiny, tmp_path):
+    _, data, _, _ = tiny
+    save_latent_cache(tmp_path / "cache.npz", LatentClips(data.latents.astype(np.float16), data.text, data.prompts))
+    back = load_latent_cache(tmp_path / "cache.npz")
+    np.testing.assert_allclose(back.latents, data.latents, atol=2e-3)
+    assert back.prompts == data.prompts and back.latents.dtype == np.float32
