@@ -138,6 +138,24 @@ class MetaWorldEnv:
                              truncated=steps >= self.max_path_length, nonfinite=nonfinite,
                              steps=steps, info=info)
 
+    # ---- rendering (host, through ports) ----
+    def render(self, state: State, config=None):
+        """uint8 (B, H, W, 3) frames of ``state`` from ``config.camera`` (default: corner2
+        moved as the official code, 128 px, upright)."""
+        from ports.render import RenderConfig
+
+        renderer = self._renderer(config or RenderConfig())
+        return renderer.render(state.data.qpos, state.data.mocap_pos, state.data.mocap_quat,
+                               state.edits.body_pos, state.edits.site_pos)
+
+    @functools.lru_cache(maxsize=4)
+    def _renderer(self, config):
+        import mujoco
+
+        from ports.render import HostRenderer
+
+        return HostRenderer(mujoco.MjModel.from_xml_path(self.sim.const["xml"]), config)
+
     # ---- batched, jitted ----
     def _reset(self, key, n_envs: int) -> State:
         return jax.vmap(self.reset_one)(jax.random.split(key, n_envs))

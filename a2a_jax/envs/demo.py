@@ -1,0 +1,83 @@
+"""``a2a demo``: roll the JAX scripted expert of a MetaWorld task in MJX, render it, save a
+GIF/MP4 and print whether (and when) each rollout succeeded."""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+import time
+
+import jax
+import numpy as np
+
+from a2a_jax.config import load_config
+from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
+from a2a_jax.envs.metaworld.rollout import expert_policy, first_success, rollout
+from ports.render import RenderConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class DemoConfig:
+    task: str = "drawer-open"
+    n_envs: int = 1
+    steps: int = 120
+    seed: int = 0
+    out: str = "outputs/demo.gif"
+    fps: int = 20
+    render: RenderConfig = RenderConfig()
+    physics: PhysicsConfig = PhysicsConfig()
+
+
+def render_trace(env, state0, trace, config: RenderConfig) -> np.ndarray:
+    """Frames (T+1, B, H, W, 3) of a rollout: the reset state, then every step."""
+    qpos = np.concatenate([np.asarray(state0.data.qpos)[None], np.asarray(trace["qpos"])])
+    mocap = np.concatenate([np.asarray(state0.data.mocap_pos)[None], np.asarray(trace["mocap_pos"])])
+    quat = np.asarray(state0.data.mocap_quat)
+    renderer = env._renderer(config)
+    return np.stack([renderer.render(q, m, quat, state0.edits.body_pos, state0.edits.site_pos)
+                     for q, m in zip(qpos, mocap)])
+
+
+def write_video(path: str, frames: np.ndarray, fps: int) -> None:
+    """frames (T, H, W, 3) uint8 -> .gif or .mp4 (imageio)."""
+    import imageio
+
+    out = pathlib.Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.suffix == ".gif":
+        imageio.mimsave(out, list(frames), duration=1000 / fps, loop=0)
+    elif out.suffix == ".mp4":
+        imageio.mimsave(out, list(frames), fps=fps)
+    else:
+        raise ValueError(f"out must end in .gif or .mp4, got {path!r}")
+
+
+def run_demo(cfg: DemoConfig) -> np.ndarray:
+    env = make_env(MetaWorldConfig(task=cfg.task, physics=cfg.physics))
+    key = jax.random.PRNGKey(cfg.seed)
+    t0 = time.time()
+    print(f"[demo] {cfg.task}: compiling and rolling out {cfg.n_envs} env(s) x {cfg.steps} steps "
+          "(first run compiles MJX: about a minute or two on CPU)", flush=True)
+    state0 = env.reset(key, cfg.n_envs)
+    _, trace = rollout(env, expert_policy(cfg.task), key, cfg.n_envs, cfg.steps)
+    first = first_success(trace["success"])
+    print(f"[demo] simulated in {time.time() - t0:.1f}s; rendering", flush=True)
+    frames = render_trace(env, state0, trace, cfg.render)  # (T+1, B, H, W, 3)
+    tiled = np.concatenate(list(frames.transpose(1, 0, 2, 3, 4)), axis=2)  # side by side
+    write_video(cfg.out, tiled, cfg.fps)
+    for i, step in enumerate(first):
+        print(f"[demo] env {i}: " + (f"success at step {step}" if step > 0 else f"no success in {cfg.steps} steps"))
+    print(f"[demo] success {int((first > 0).sum())}/{cfg.n_envs}; video: {cfg.out}")
+    return first
+
+
+def cli_demo(overrides: list[str]) -> int:
+    name = "demo"
+    rest = []
+    for item in overrides:
+        if item.startswith("config="):
+            name = item.split("=", 1)[1]
+        else:
+            rest.append(item)
+    run_demo(load_config(DemoConfig, name, rest))
+    return 0

@@ -1,0 +1,21 @@
+# a2a demo: a scripted-expert rollout of one MetaWorld task, rendered to GIF/MP4.
+task: drawer-open
+n_envs: 1          # rollouts rendered side by side
+steps: 120         # env steps (metaworld allows 500)
+seed: 0
+out: outputs/demo.gif   # .gif or .mp4
+fps: 20
+render:
+  height: 128
+  width: 128
+  camera: corner2
+  camera_pos: [0.75, 0.075, 0.7]
+  fast: true
+  flip_vertical: true
+physics:
+  impl: jax
+  solver_iterations: 10
+  ls_iterations: 10
+  max_geom_pairs: 8
+  max_contact_points: 32
+  max_mesh_vertices: 64

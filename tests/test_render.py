@@ -1,0 +1,37 @@
+"""Our renderer draws a given physics state exactly as metaworld's own ``render()``."""
+
+import mujoco
+import numpy as np
+
+from ports.metaworld_ref import make_reference_env, reference_policy, reference_state, task_constants
+from ports.render import HostRenderer, RenderConfig
+
+
+def _reference_frame(task, steps, size):
+    env = make_reference_env(task, seed=3)
+    env.render_mode = "rgb_array"
+    env.mujoco_renderer.width = env.mujoco_renderer.height = size
+    env.model.vis.global_.offwidth = env.model.vis.global_.offheight = size
+    env.mujoco_renderer.camera_id = env.model.camera("corner2").id
+    env.model.cam_pos[env.model.camera("corner2").id] = [0.75, 0.075, 0.7]
+    obs, _ = env.reset()
+    policy = reference_policy(task)
+    for _ in range(steps):
+        obs, *_ = env.step(policy.get_action(obs))
+    return env.render(), reference_state(env)
+
+
+def test_frame_matches_metaworld_render():
+    task, size = "drawer-open", 96
+    reference, state = _reference_frame(task, 25, size)
+    model = mujoco.MjModel.from_xml_path(task_constants(task)["xml"])
+    batch = lambda x: x[None]
+    raw = HostRenderer(model, RenderConfig(size, size, flip_vertical=False)).render(
+        *(batch(state[k]) for k in ("qpos", "mocap_pos", "mocap_quat", "body_pos", "site_pos")))
+    assert raw.shape == (1, size, size, 3) and raw.dtype == np.uint8
+    np.testing.assert_array_equal(raw[0], reference)
+    upright = HostRenderer(mujoco.MjModel.from_xml_path(task_constants(task)["xml"]),
+                           RenderConfig(size, size)).render(
+        *(batch(state[k]) for k in ("qpos", "mocap_pos", "mocap_quat", "body_pos", "site_pos")))
+    np.testing.assert_array_equal(upright[0], reference[::-1])
+    assert reference.std() > 10  # a real picture, not a blank frame
