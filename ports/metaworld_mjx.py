@@ -149,7 +149,11 @@ def _strip_visual_meshes(spec: mujoco.MjSpec, original: mujoco.MjModel) -> None:
         if _colliding(original, g):
             used.add(geom.meshname)
         else:
+            # keep the compiled mesh frame (MuJoCo moves a mesh geom to the mesh's centroid
+            # and principal axes), so the dot's xpos/xmat equal the reference's (obs read them)
             geom.type, geom.meshname, geom.size = mujoco.mjtGeom.mjGEOM_SPHERE, "", [1e-3, 0, 0]
+            geom.pos, geom.quat = original.geom_pos[g], original.geom_quat[g]
+            geom.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT  # else an euler= wins
     for mesh in list(spec.meshes):
         if mesh.name not in used:
             spec.delete(mesh)
