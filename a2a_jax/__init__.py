@@ -9,8 +9,15 @@ __version__ = "0.1.0"
 
 import os as _os
 
+# Headless rendering: EGL (GPU, or Mesa on CPU) unless the user chose a backend.
+_os.environ.setdefault("MUJOCO_GL", "egl")
+
 # XLA's CPU fusion emitters (jax 0.10) run MJX's kinematics ~200x slower on the Sawyer models
 # (measured: 1.6 s vs 7.6 ms per call on a 2-core CPU); the classic emitters don't. The flag is
 # CPU-only, harmless on GPU, and must be set before JAX starts its backend.
 if "xla_cpu_use_fusion_emitters" not in _os.environ.get("XLA_FLAGS", ""):
     _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + " --xla_cpu_use_fusion_emitters=false").strip()
+
+# Persist compiled XLA programs (MJX steps take minutes to compile on CPU) across processes.
+_os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", _os.path.join(_os.path.expanduser("~"), ".cache", "a2a_jax", "xla"))
+_os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "2")
