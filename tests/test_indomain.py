@@ -133,7 +133,7 @@ def test_nan_loss_stops_naming_the_step_and_keeps_the_last_good_checkpoint(tiny,
 def test_overfit_one_clip_reconstructs_it_by_continued_denoising(tiny, tmp_path):
     cfg, data, model, init = tiny
     one = LatentClips(np.repeat(data.latents[:1], 8, 0), np.repeat(data.text[:1], 8, 0), data.prompts[:1] * 8)
-    result = train(_run(cfg, tmp_path, "overfit", steps=200, ckpt_every=200), one)
+    result = train(_run(cfg, tmp_path, "overfit", steps=120, ckpt_every=120), one)
     clip = jnp.asarray(one.latents[:1])
     cond = {"frame": clip[:, 0], "text": jnp.asarray(one.text[:1])}
 
