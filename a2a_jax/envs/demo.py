@@ -59,7 +59,7 @@ def run_demo(cfg: DemoConfig) -> np.ndarray:
     print(f"[demo] {cfg.task}: compiling and rolling out {cfg.n_envs} env(s) x {cfg.steps} steps "
           "(first run compiles MJX: about a minute or two on CPU)", flush=True)
     state0 = env.reset(key, cfg.n_envs)
-    _, trace = rollout(env, expert_policy(cfg.task), key, cfg.n_envs, cfg.steps)
+    _, trace = rollout(env, expert_policy(cfg.task), state0, cfg.steps)
     first = first_success(trace["success"])
     print(f"[demo] simulated in {time.time() - t0:.1f}s; rendering", flush=True)
     frames = render_trace(env, state0, trace, cfg.render)  # (T+1, B, H, W, 3)

@@ -6,13 +6,13 @@ import functools
 from typing import Callable
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from a2a_jax.envs.metaworld.env import MetaWorldEnv, State
 from a2a_jax.envs.metaworld.experts import expert_action
 
 
+@functools.cache
 def expert_policy(task: str) -> Callable[[State], jax.Array]:
     """The scripted expert as ``policy(state) -> action (B, 4)``; it is shown the true goal
     (the observation hides it, and some scripts need it)."""
@@ -28,10 +28,10 @@ def _scan(env: MetaWorldEnv, policy, state: State, steps: int):
     return jax.lax.scan(body, state, None, length=steps)
 
 
-def rollout(env: MetaWorldEnv, policy, key, n_envs: int, steps: int):
-    """Returns ``(final_state, trace)``; ``trace`` holds per-step ``qpos`` (T, B, nq),
-    ``mocap_pos`` (T, B, 1, 3), ``success`` (T, B), ``reward`` (T, B)."""
-    state = env.reset(key, n_envs)
+def rollout(env: MetaWorldEnv, policy, state: State, steps: int):
+    """Runs ``steps`` env steps from ``state``; returns ``(final_state, trace)`` where ``trace``
+    holds per-step ``qpos`` (T, B, nq), ``mocap_pos`` (T, B, 1, 3), ``success`` (T, B),
+    ``reward`` (T, B). ``policy`` must be hashable (jit static), e.g. from :func:`expert_policy`."""
     final, (qpos, mocap, success, reward) = _scan(env, policy, state, steps)
     return final, {"qpos": qpos, "mocap_pos": mocap, "success": success, "reward": reward}
 
@@ -48,5 +48,6 @@ def expert_success(task: str, n_envs: int = 10, steps: int = 200, seed: int = 0,
     from a2a_jax.envs.metaworld.env import make_env
 
     env = env or make_env(task)
-    _, trace = rollout(env, expert_policy(task), jax.random.PRNGKey(seed), n_envs, steps)
+    state = env.reset(jax.random.PRNGKey(seed), n_envs)
+    _, trace = rollout(env, expert_policy(task), state, steps)
     return first_success(trace["success"])

@@ -1,0 +1,68 @@
+"""The JAX experts succeed in MJX as metaworld's experts do on CPU MuJoCo, and the env
+flags bad input. CI runs two tasks; ``pytest -m slow`` (or ``bench/expert_success.py``) all."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from a2a_jax.envs.metaworld.env import make_env
+from a2a_jax.envs.metaworld.rollout import expert_policy, first_success, rollout
+from a2a_jax.envs.metaworld.tasks import task_names
+from ports.metaworld_ref import make_reference_env, reference_policy
+
+N_SEEDS, STEPS = 10, 150
+CI_TASKS = ("drawer-open", "window-open")
+
+
+def reference_success_rate(task, n_seeds, steps):
+    hits = 0
+    for seed in range(n_seeds):
+        env, policy = make_reference_env(task, seed=seed), reference_policy(task)
+        obs, _ = env.reset()
+        for _ in range(steps):
+            policy_obs = obs.copy()
+            policy_obs[36:39] = env._target_pos  # the expert scripts read the (hidden) goal
+            obs, _, _, _, info = env.step(np.clip(policy.get_action(policy_obs), -1, 1))
+            if info["success"]:
+                hits += 1
+                break
+    return hits / n_seeds
+
+
+def _params():
+    return [t if t in CI_TASKS else pytest.param(t, marks=pytest.mark.slow) for t in task_names()]
+
+
+@pytest.mark.parametrize("task", _params())
+def test_mjx_expert_success_matches_reference(task):
+    env = make_env(task)
+    state = env.reset(jax.random.PRNGKey(0), N_SEEDS)
+    _, trace = rollout(env, expert_policy(task), state, STEPS)
+    first = first_success(trace["success"])
+    mjx_rate = (first > 0).mean()
+    ref_rate = reference_success_rate(task, N_SEEDS, STEPS)
+    assert mjx_rate >= ref_rate - 0.05, f"{task}: MJX {mjx_rate:.0%} vs reference {ref_rate:.0%} ({first})"
+    assert not bool(np.asarray(trace["success"]).all()), "success from step 1 means a broken reward"
+
+
+def test_nonfinite_state_is_flagged_and_frozen():
+    task = CI_TASKS[0]
+    env = make_env(task)
+    state = env.reset(jax.random.PRNGKey(0), N_SEEDS)
+    poisoned = state.replace(data=state.data.replace(qvel=state.data.qvel.at[0].set(jnp.nan)))
+    final, trace = rollout(env, expert_policy(task), poisoned, STEPS)  # same compiled scan as above
+    nonfinite = np.asarray(final.nonfinite)
+    assert nonfinite[0] and not nonfinite[1:].any()
+    np.testing.assert_array_equal(np.asarray(trace["reward"])[:, 0], 0.0)
+    assert np.isfinite(np.asarray(final.obs)).all()
+    assert np.asarray(trace["reward"])[:, 1:].std() > 0
+
+
+def test_bad_input_errors():
+    with pytest.raises(KeyError, match="valid tasks: .*drawer-open"):
+        make_env("drawer-opne")
+    env = make_env(CI_TASKS[0])
+    state = jax.eval_shape(lambda k: env._reset(k, 3), jax.random.PRNGKey(0))
+    with pytest.raises(ValueError, match=r"action must have shape \(3, 4\)"):
+        jax.eval_shape(env.step_batched, state, jnp.zeros((3, 3)))
