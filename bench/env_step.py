@@ -1,0 +1,85 @@
+"""MetaWorld env throughput: batched MJX steps (JAX expert in the loop, one jitted scan)
+beside CPU ``metaworld`` in the same run, plus host render frames/s. Prints a table.
+
+    python bench/env_step.py                                   # CPU, small sizes
+    python bench/env_step.py --envs 1,64,1024,4096 --steps 100 # GPU (see bench/gpu.sh)
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import a2a_jax  # noqa: F401  (XLA flags, MUJOCO_GL, compile cache)
+import jax
+import numpy as np
+
+from a2a_jax.envs.metaworld.env import make_env
+from a2a_jax.envs.metaworld.rollout import expert_policy, rollout
+
+
+def mjx_rate(task: str, n_envs: int, steps: int) -> tuple[float, float]:
+    """(compile seconds, env steps/s) of ``steps`` batched env steps at ``n_envs``."""
+    env = make_env(task)
+    state = jax.device_put(env.reset(jax.random.PRNGKey(0), n_envs))
+    t0 = time.perf_counter()
+    jax.block_until_ready(rollout(env, expert_policy(task), state, steps))
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    jax.block_until_ready(rollout(env, expert_policy(task), state, steps))
+    return compile_s, n_envs * steps / (time.perf_counter() - t0)
+
+
+def reference_rate(task: str, steps: int) -> float:
+    from ports.metaworld_ref import make_reference_env, reference_policy
+
+    env, policy = make_reference_env(task), reference_policy(task)
+    obs, _ = env.reset()
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        obs, *_ = env.step(np.clip(policy.get_action(obs), -1, 1))
+    return steps / (time.perf_counter() - t0)
+
+
+def render_rate(task: str, size: int, fast: bool, frames: int) -> float:
+    from ports.render import RenderConfig
+
+    env = make_env(task)
+    state = env.reset(jax.random.PRNGKey(0), frames)
+    config = RenderConfig(size, size, fast=fast)
+    env.render(jax.tree_util.tree_map(lambda x: x[:2], state), config)  # warm up the context
+    t0 = time.perf_counter()
+    env.render(state, config)
+    return frames / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--task", default="drawer-open")
+    parser.add_argument("--envs", default="1,64")
+    parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--render-sizes", default="128")
+    parser.add_argument("--render-frames", type=int, default=16)
+    args = parser.parse_args()
+    device = jax.devices()[0].device_kind
+    rows = [("what", "envs", "env steps/s", "physics steps/s", "compile s")]
+    ref = reference_rate(args.task, 200)
+    rows.append(("CPU metaworld (1 process)", "1", f"{ref:,.0f}", f"{5 * ref:,.0f}", "-"))
+    for n in (int(x) for x in args.envs.split(",")):
+        compile_s, rate = mjx_rate(args.task, n, args.steps)
+        rows.append((f"MJX on {device}", str(n), f"{rate:,.0f}", f"{5 * rate:,.0f}", f"{compile_s:.0f}"))
+        print(rows[-1], flush=True)
+    for size in (int(x) for x in args.render_sizes.split(",")):
+        for fast in (False, True):
+            fps = render_rate(args.task, size, fast, args.render_frames)
+            rows.append((f"render {size}px {'fast' if fast else 'default'}", "-", f"{fps:,.1f} frames/s", "", ""))
+    print(f"\n{args.task}, device: {device}")
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    for i, r in enumerate(rows):
+        print("| " + " | ".join(c.ljust(w) for c, w in zip(r, widths)) + " |")
+        if i == 0:
+            print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
+
+
+if __name__ == "__main__":
+    main()
