@@ -1,0 +1,49 @@
+"""drawer-close (``SawyerDrawerCloseEnvV3``, reward version v2)."""
+
+import jax.numpy as jnp
+
+from a2a_jax.envs.metaworld.shaping import hamacher_product, tolerance
+from a2a_jax.envs.metaworld.task import Task, info, rand_vec
+
+_HANDLE = jnp.array([0.0, -0.16, 0.05])  # handle offset from the drawer_link frame
+
+
+def reset(sim, key):
+    edits = sim.default_edits()
+    data, init_tcp = sim.reset_hand(edits, sim.initial_data())
+    drawer_pos = rand_vec(sim, key)
+    edits = edits.replace(body_pos=edits.body_pos.at[sim.body("drawer")].set(drawer_pos))
+    target = drawer_pos + jnp.array([0.0, -0.16, 0.09])
+    # pull the drawer fully out (this task's _set_obj_xyz writes qpos[9] only, keeps qvel)
+    data = sim.set_state(edits, data, data.qpos.at[9].set(-sim.const["maxDist"]), data.qvel)
+    obj_init_pos = sim.body_xpos(data, "drawer_link") + _HANDLE
+    edits = edits.replace(site_pos=edits.site_pos.at[sim.site("goal")].set(target))
+    return data, edits, {"target_pos": target, "obj_init_pos": obj_init_pos, "init_tcp": init_tcp}
+
+
+def objects(sim, data):
+    return sim.body_xpos(data, "drawer_link") + _HANDLE, jnp.zeros(4, jnp.float32)
+
+
+def evaluate(sim, data, tv, obs, action):
+    radius = sim.const["TARGET_RADIUS"]
+    obj, tcp, target = obs[4:7], sim.tcp_center(data), tv["target_pos"]
+    target_to_obj = jnp.linalg.norm(obj - target)
+    target_to_obj_init = jnp.linalg.norm(tv["obj_init_pos"] - target)
+    in_place = tolerance(target_to_obj, bounds=(0, radius),
+                         margin=jnp.abs(target_to_obj_init - radius), sigmoid="long_tail")
+    handle_reach_radius = 0.005
+    tcp_to_obj = jnp.linalg.norm(obj - tcp)
+    tcp_to_obj_init = jnp.linalg.norm(tv["obj_init_pos"] - tv["init_tcp"])
+    reach = tolerance(tcp_to_obj, bounds=(0, handle_reach_radius),
+                      margin=jnp.abs(tcp_to_obj_init - handle_reach_radius), sigmoid="gaussian")
+    gripper_closed = jnp.clip(action[-1], 0.0, 1.0)
+    reach = hamacher_product(reach, gripper_closed)
+    closed = target_to_obj <= radius + 0.015
+    reward = 10.0 * jnp.where(closed, 1.0, hamacher_product(reach, in_place))
+    return reward, info(success=closed, near_object=tcp_to_obj <= 0.01, grasp_success=1.0,
+                        grasp_reward=reach, in_place_reward=in_place, obj_to_target=target_to_obj,
+                        unscaled_reward=reward)
+
+
+TASK = Task("drawer-close", reset, objects, evaluate, attrs=("maxDist", "TARGET_RADIUS"))
