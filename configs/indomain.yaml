@@ -32,6 +32,8 @@ optim:
   grad_clip: 1.0
   ema_decay: 0.99
   ema_every: 10
+  ema_start: 100           # EMA = params until here, then ema_pytorch's decay warm-up
+  ema_power: 0.6667
 sampler:                    # for sample GIFs (official planning: 25 DDIM steps, guidance 2.5)
   num_steps: 25
   eta: 0.0

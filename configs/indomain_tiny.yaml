@@ -31,6 +31,8 @@ optim:
   grad_clip: 1.0
   ema_decay: 0.99
   ema_every: 10
+  ema_start: 100
+  ema_power: 0.6667
 sampler:
   num_steps: 10
   eta: 0.0

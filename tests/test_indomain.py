@@ -18,6 +18,7 @@ from a2a_jax.train.indomain import (
     cli_train_indomain,
     init_key,
     init_state,
+    train_step,
     load_indomain,
     load_latent_cache,
     save_latent_cache,
@@ -64,6 +65,20 @@ def test_wrong_latent_shapes_and_channels_are_named(tiny):
         apply(x, jnp.array(5), frame, text)
     with pytest.raises(ValueError, match="latent cache clips are"):
         LatentClips(data.latents[:, :, :8, :8], data.text, data.prompts).check_model(model.config)
+
+
+def test_bfloat16_step_keeps_float32_params_loss_and_eps(tiny):
+    cfg, data, _, params = tiny
+    model = IndomainUNet(cfg.model, dtype=jnp.bfloat16)
+    state = jax.eval_shape(lambda: init_state(init_key(0), model=model, optim=cfg.optim, text_len=4))
+    new, metrics = jax.eval_shape(
+        lambda s: train_step(s, data.latents, data.text, SCHED, 0, model=model, optim=cfg.optim, batch_size=4,
+                             text_drop_prob=0.1, min_snr_gamma=5.0), state)
+    assert {p.dtype for p in jax.tree.leaves(new.params)} == {jnp.dtype("float32")}
+    assert metrics["loss"].dtype == jnp.float32
+    eps = jax.eval_shape(lambda p: eps_fn(model, p)(data.latents[:2, 1:], jnp.array([1, 2]),
+                                                    {"frame": data.latents[:2, 0], "text": data.text[:2]}), params)
+    assert eps.dtype == jnp.float32 and eps.shape == data.latents[:2, 1:].shape
 
 
 def test_cfg_weight_one_equals_the_conditional_prediction(tiny):

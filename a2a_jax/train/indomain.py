@@ -15,7 +15,8 @@ moving blobs (``synthetic_clips``), so ``a2a train-indomain config=indomain_tiny
 Training (paper table + official AVDC trainer): ε-prediction L2 with min-SNR-5 weights
 (``min_snr_gamma``; null for plain L2), AdamW (betas 0.9/0.99, no weight decay = AVDC's Adam),
 gradient clipping at 1.0, text dropped (× 0) with probability 0.1 for classifier-free guidance,
-EMA of the parameters (decay 0.99) updated every 10 steps. ``precision=bfloat16`` computes in
+EMA of the parameters (decay 0.99) updated every 10 steps, after ema_pytorch's warm-up (a copy for
+the first 100 steps, then a decay ramping up to 0.99). ``precision=bfloat16`` computes in
 bf16 with float32 parameters, norms, softmax and loss.
 
 Outputs under ``out_dir``: ``config.yaml``; ``checkpoints/<step>`` (orbax, written to a temporary
@@ -66,6 +67,8 @@ class OptimConfig:
     grad_clip: float = 1.0
     ema_decay: float = 0.99
     ema_every: int = 10
+    ema_start: int = 100  # the EMA copies the parameters up to this step, then
+    ema_power: float = 2 / 3  # its decay ramps as 1 - (1 + n)^-power up to ema_decay (ema_pytorch)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -236,14 +239,20 @@ def train_step(
     loss, grads = jax.value_and_grad(loss_fn)(state.params)
     updates, opt_state = make_optimizer(optim).update(grads, state.opt_state, state.params)
     params = optax.apply_updates(state.params, updates)
-    step = state.step + 1
     ema = jax.lax.cond(
-        step % optim.ema_every == 0,
-        lambda e: jax.tree.map(lambda a, p: optim.ema_decay * a + (1.0 - optim.ema_decay) * p, e, params),
+        state.step % optim.ema_every == 0,
+        lambda e: jax.tree.map(lambda a, p: a + (1.0 - ema_decay(optim, state.step)) * (p - a), e, params),
         lambda e: e,
         state.ema_params,
     )
-    return TrainState(step, params, ema, opt_state), {"loss": loss, "grad_norm": optax.global_norm(grads)}
+    return TrainState(state.step + 1, params, ema, opt_state), {"loss": loss, "grad_norm": optax.tree.norm(grads)}
+
+
+def ema_decay(cfg: OptimConfig, n: jax.Array) -> jax.Array:
+    """EMA decay at the n-th update (0-based), as ema_pytorch (the official trainer): 0 (a copy) while
+    n <= ema_start, then 1 - (1 + n - ema_start - 1)^-ema_power, capped at ema_decay."""
+    ramp = 1.0 - (1.0 + jnp.maximum(n - cfg.ema_start - 1, 0).astype(jnp.float32)) ** -cfg.ema_power
+    return jnp.where(n <= cfg.ema_start, 0.0, jnp.clip(ramp, 0.0, cfg.ema_decay))
 
 
 @functools.partial(jax.jit, static_argnames=("model", "sampler"))
