@@ -14,6 +14,7 @@ import sys
 VERBS: dict[str, tuple[str, str]] = {
     "tasks": ("a2a_jax.envs.registry:cli_tasks", "list every task with its prompts"),
     "demo": ("a2a_jax.envs.demo:cli_demo", "render a scripted-expert rollout to GIF/MP4, print success"),
+    "collect": ("a2a_jax.data.collect:cli_collect", "collect / resume a demonstration dataset (frames, actions, states)"),
     "train-indomain": ("a2a_jax.train.indomain:cli_train_indomain", "train / resume the in-domain latent video model"),
 }
 

@@ -113,5 +113,15 @@ def load_config(cls: type[T], name_or_path: str | pathlib.Path, overrides: Seque
     return from_dict(cls, merge(read_yaml(name_or_path), parse_overrides(overrides)))
 
 
+def load_cli_config(cls: type[T], default_name: str, args: Sequence[str]) -> T:
+    """A verb's argv ``[config=NAME_OR_PATH] [key=value ...]`` -> ``cls``: the file named by
+    ``config=`` (else ``default_name``) with the other items as overrides."""
+    names = [a.split("=", 1)[1] for a in args if a.startswith("config=")]
+    if len(names) > 1:
+        raise ConfigError(f"config= given {len(names)} times: {names}")
+    rest = [a for a in args if not a.startswith("config=")]
+    return load_config(cls, names[0] if names else default_name, rest)
+
+
 def to_dict(cfg: Any) -> dict[str, Any]:
     return dataclasses.asdict(cfg)

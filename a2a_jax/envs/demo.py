@@ -10,7 +10,7 @@ import time
 import jax
 import numpy as np
 
-from a2a_jax.config import load_config
+from a2a_jax.config import load_cli_config
 from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
 from a2a_jax.envs.metaworld.rollout import expert_policy, first_success, rollout
 from ports.render import RenderConfig
@@ -72,12 +72,5 @@ def run_demo(cfg: DemoConfig) -> np.ndarray:
 
 
 def cli_demo(overrides: list[str]) -> int:
-    name = "demo"
-    rest = []
-    for item in overrides:
-        if item.startswith("config="):
-            name = item.split("=", 1)[1]
-        else:
-            rest.append(item)
-    run_demo(load_config(DemoConfig, name, rest))
+    run_demo(load_cli_config(DemoConfig, "demo", overrides))
     return 0

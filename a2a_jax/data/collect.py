@@ -1,0 +1,334 @@
+"""``a2a collect``: demonstration datasets (paper §4.1) from batched envs and batched policies,
+rendered on the way, written in the format of :mod:`a2a_jax.data.format`.
+
+A dataset is ``tasks`` × ``policies`` (a policy mix: each :class:`PolicySpec` takes the expert
+action with probability ``p_expert`` each step, else a uniform random one; 1.0 = the expert,
+0.3 = the paper's suboptimal agent) × ``episodes``, simulated ``batch_size`` envs at a time,
+one shard per batch. Episode length: an episode ends ``steps_after_success`` env steps after
+its first success (so every video shows the finished task for a moment), or at ``max_steps``
+(always, when ``steps_after_success`` is null). Shard ``i`` of (task, policy) is drawn from
+``fold_in(PRNGKey(seed), crc32(task), crc32(policy), i)``: the same config gives the same
+bytes, and a task's shards do not depend on which other tasks the dataset holds.
+
+Resume: rerunning the same config skips shards the manifest lists (checksum verified) and
+collects the rest; a shard whose checksum fails stops the run with an error naming it.
+
+:func:`run_episodes` is environment-agnostic: any env with ``reset(key, n) -> state``,
+``step(state, action) -> state`` (``state.reward``, ``state.success``, ``state.obs`` batched)
+and ``render(state, RenderConfig) -> uint8 (B, H, W, 3)``, and any batched policy
+``policy(state, key) -> action (B, A)`` (the key is fresh each step; deterministic policies
+ignore it). Only :func:`metaworld_policy` and the env construction in :func:`collect` are
+MetaWorld's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import pathlib
+import re
+import time
+import zlib
+from typing import Callable
+
+import jax
+import numpy as np
+
+from a2a_jax.config import ConfigError, load_cli_config, to_dict
+from a2a_jax.data.format import (FORMAT, VERSION, ChecksumError, DatasetError, read_manifest, remove_temp_files,
+                                 sha256_file, shard_file, write_manifest, write_npz)
+from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
+from a2a_jax.envs.metaworld.experts import noisy_expert
+from a2a_jax.envs.metaworld.rollout import first_success
+from a2a_jax.prompts import prompts_for
+from ports.render import RenderConfig
+
+SEEN_TASKS = ("assembly", "dial-turn", "reach", "peg-unplug-side", "lever-pull", "coffee-push", "door-close")
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicySpec:
+    name: str = "expert"  # shard names: shards/<task>/<name>-<index>.npz
+    p_expert: float = 1.0  # probability of the expert's action each step, else U[-1, 1]^A
+    episodes: int = 25  # per task
+
+
+@dataclasses.dataclass(frozen=True)
+class CollectConfig:
+    out: str = "outputs/demos/expert"
+    tasks: tuple[str, ...] = SEEN_TASKS
+    policies: tuple[PolicySpec, ...] = (PolicySpec(),)
+    batch_size: int = 25  # envs simulated together = episodes per shard
+    max_steps: int = 200
+    steps_after_success: int | None = 10  # None: every episode runs max_steps
+    seed: int = 0
+    compress: bool = True
+    render: RenderConfig = RenderConfig()
+    physics: PhysicsConfig = PhysicsConfig()
+
+
+@dataclasses.dataclass(frozen=True)
+class ShardPlan:
+    task: str
+    policy: PolicySpec
+    index: int
+    episodes: int
+
+    @property
+    def file(self) -> str:
+        return shard_file(self.task, self.policy.name, self.index)
+
+
+@dataclasses.dataclass(frozen=True)
+class ShardReport:
+    file: str
+    episodes: int
+    frames: int  # valid frames written
+    successes: int
+    seconds: float  # 0 when skipped
+    skipped: bool
+
+
+# ------------------------------------------------------------------------------------ config
+
+
+def validate(cfg: CollectConfig) -> None:
+    """Raises ConfigError naming the first bad value of ``cfg``."""
+    from a2a_jax.envs.metaworld.tasks import task_names
+
+    if not cfg.tasks or len(set(cfg.tasks)) != len(cfg.tasks):
+        raise ConfigError(f"tasks must be a non-empty list without repeats, got {list(cfg.tasks)}")
+    unknown = [t for t in cfg.tasks if t not in task_names()]
+    if unknown:
+        raise ConfigError(f"unknown task(s) {unknown}; valid tasks: {task_names()}")
+    names = [p.name for p in cfg.policies]
+    if not names or len(set(names)) != len(names):
+        raise ConfigError(f"policies must be non-empty with distinct names, got {names}")
+    for p in cfg.policies:
+        if not re.fullmatch(r"[a-z0-9_]+", p.name):
+            raise ConfigError(f"policy name {p.name!r} must match [a-z0-9_]+ (it names shard files)")
+        if not 0.0 <= p.p_expert <= 1.0:
+            raise ConfigError(f"policy {p.name!r}: p_expert must be in [0, 1], got {p.p_expert}")
+        if p.episodes < 1:
+            raise ConfigError(f"policy {p.name!r}: episodes must be >= 1, got {p.episodes}")
+    for key in ("batch_size", "max_steps"):
+        if getattr(cfg, key) < 1:
+            raise ConfigError(f"{key} must be >= 1, got {getattr(cfg, key)}")
+    if cfg.steps_after_success is not None and cfg.steps_after_success < 0:
+        raise ConfigError(f"steps_after_success must be >= 0 or null, got {cfg.steps_after_success}")
+
+
+def plan_shards(cfg: CollectConfig) -> list[ShardPlan]:
+    """Every shard of the dataset, in manifest order: task, policy, index."""
+    return [ShardPlan(task, spec, i, min(cfg.batch_size, spec.episodes - start))
+            for task in cfg.tasks for spec in cfg.policies
+            for i, start in enumerate(range(0, spec.episodes, cfg.batch_size))]
+
+
+def shard_key(seed: int, task: str, policy: str, index: int) -> jax.Array:
+    key = jax.random.PRNGKey(seed)
+    for name in (task, policy):
+        key = jax.random.fold_in(key, zlib.crc32(name.encode()) & 0x7FFFFFFF)
+    return jax.random.fold_in(key, index)
+
+
+def recorded_config(cfg: CollectConfig) -> dict:
+    """The config as the manifest stores it (JSON types, without the output path)."""
+    values = to_dict(cfg)
+    del values["out"]
+    return json.loads(json.dumps(values))
+
+
+# ---------------------------------------------------------------------------- episodes (generic)
+
+
+def episode_end(first: np.ndarray, max_steps: int, steps_after_success: int | None) -> np.ndarray:
+    """(B,) env steps of each episode from its 1-based first-success step (-1: none yet)."""
+    if steps_after_success is None:
+        return np.full(first.shape, max_steps)
+    return np.where(first > 0, np.minimum(first + steps_after_success, max_steps), max_steps)
+
+
+def mjx_state(state) -> dict[str, np.ndarray]:
+    """What a shard records of a batched MJX env state (host arrays) at each frame."""
+    d = state.data
+    return {"obs": state.obs, "qpos": d.qpos, "qvel": d.qvel, "mocap_pos": d.mocap_pos, "mocap_quat": d.mocap_quat}
+
+
+_jit = functools.cache(jax.jit)  # one compiled function per (hashable) policy
+
+
+def _render_active(env, host_state, active: np.ndarray, config: RenderConfig) -> np.ndarray:
+    """uint8 (B, H, W, 3): frames of the envs where ``active`` (B,), zeros elsewhere, from a
+    state held in host (numpy) arrays (slicing device arrays would compile a gather per shape)."""
+    if active.all():
+        return env.render(host_state, config)
+    out = np.zeros((active.size, config.height, config.width, 3), np.uint8)
+    idx = np.flatnonzero(active)
+    if idx.size:
+        out[idx] = env.render(jax.tree_util.tree_map(lambda x: x[idx], host_state), config)
+    return out
+
+
+def run_episodes(env, policy: Callable, key: jax.Array, n_envs: int, *, max_steps: int,
+                 steps_after_success: int | None, render: RenderConfig, episodes: int | None = None,
+                 record: Callable = mjx_state) -> dict[str, np.ndarray]:
+    """Runs ``n_envs`` episodes together (see the module doc for ``env`` and ``policy``) and
+    returns the shard arrays of :mod:`a2a_jax.data.format` for the first ``episodes`` of them
+    (default all; the others only keep the batch shape, and so the compiled step, fixed).
+    ``record(state)`` gives the per-frame state arrays. Each step is dispatched before the
+    previous frame is rendered, so simulation and rendering overlap; stepping stops once every
+    kept episode has ended."""
+    episodes = n_envs if episodes is None else episodes
+    k_reset, k_act = jax.random.split(key)
+    act = _jit(policy)
+    state = env.reset(k_reset, n_envs)
+    frames = np.zeros((episodes, max_steps + 1, render.height, render.width, 3), np.uint8)
+    first = np.full(n_envs, -1)
+    kept = np.arange(n_envs) < episodes
+    end = np.where(kept, episode_end(first, max_steps, steps_after_success), -1)
+    states, actions, rewards, success = [], [], [], []
+    t = 0
+    while True:
+        stepping = t < end.max()
+        if stepping:
+            action = act(state, jax.random.fold_in(k_act, t))
+            nxt = env.step(state, action)
+        host = jax.device_get(state)  # one transfer; recording and rendering read it
+        states.append(record(host))
+        frames[:, t] = _render_active(env, host, t <= end, render)[:episodes]
+        if not stepping:
+            break
+        actions.append(np.asarray(action))
+        rewards.append(np.asarray(nxt.reward, np.float32))
+        success.append(np.asarray(nxt.success, bool))
+        first = np.where(success[-1] & (first < 0), t + 1, first)
+        end = np.where(kept, episode_end(first, max_steps, steps_after_success), -1)
+        state, t = nxt, t + 1
+    end = end[:episodes]
+    step_mask = np.arange(t)[None] < end[:, None]  # (E, T)
+    frame_mask = np.arange(t + 1)[None] <= end[:, None]  # (E, T+1)
+
+    def stack(xs, mask):
+        x = np.stack([v[:episodes] for v in xs], 1)
+        return np.where(mask.reshape(mask.shape + (1,) * (x.ndim - 2)), x, np.zeros((), x.dtype))
+
+    out = {k: stack([s[k] for s in states], frame_mask) for k in states[0]}
+    out.update(frames=frames[:, : t + 1], length=end.astype(np.int32),
+               actions=stack(actions, step_mask).astype(np.float32),
+               rewards=stack(rewards, step_mask), success=stack(success, step_mask))
+    return out
+
+
+# ------------------------------------------------------------------------------- MetaWorld glue
+
+
+@functools.cache
+def metaworld_policy(task: str, p_expert: float) -> Callable:
+    """``policy(state, key) -> (B, 4)``: the JAX expert (shown the true goal) with probability
+    ``p_expert`` per env and step, else uniform random."""
+
+    def policy(state, key):
+        return noisy_expert(task, key, state.obs, p_expert, goal=state.task_vars["target_pos"])
+
+    return policy
+
+
+# ------------------------------------------------------------------------------------- dataset
+
+
+def shard_entry(plan: ShardPlan, arrays: dict[str, np.ndarray], path: pathlib.Path) -> dict:
+    return {"file": plan.file, "task": plan.task, "policy": plan.policy.name, "index": plan.index,
+            "episodes": plan.episodes, "steps": int(arrays["actions"].shape[1]),
+            "lengths": arrays["length"].tolist(), "first_success": first_success(arrays["success"].T).tolist(),
+            "bytes": path.stat().st_size, "sha256": sha256_file(path)}
+
+
+def counts(entries: list[dict]) -> dict:
+    """Episodes, successes and valid frames per task and in total."""
+    def tally(es):
+        return {"episodes": sum(e["episodes"] for e in es),
+                "successes": sum(sum(f > 0 for f in e["first_success"]) for e in es),
+                "frames": sum(sum(n + 1 for n in e["lengths"]) for e in es)}
+
+    tasks = sorted({e["task"] for e in entries})
+    return {"total": tally(entries), "tasks": {t: tally([e for e in entries if e["task"] == t]) for t in tasks}}
+
+
+def build_manifest(cfg: CollectConfig, plans: list[ShardPlan], done: dict[str, dict]) -> dict:
+    entries = [done[p.file] for p in plans if p.file in done]
+    prompts = {t: dataclasses.asdict(prompts_for(t)) for t in cfg.tasks}
+    return {"format": FORMAT, "version": VERSION, "config": recorded_config(cfg), "prompts": prompts,
+            "counts": counts(entries), "complete": len(entries) == len(plans),
+            "expected_shards": len(plans), "shards": entries}
+
+
+def finished_shards(root: pathlib.Path, cfg: CollectConfig) -> dict[str, dict]:
+    """Manifest entries of the shards already collected at ``root`` (none if it holds no dataset);
+    refuses a dataset of another config and a shard that fails its checksum."""
+    if not (root / "manifest.json").exists():
+        return {}
+    manifest = read_manifest(root)
+    want = recorded_config(cfg)
+    if manifest["config"] != want:
+        diff = sorted(k for k in want if manifest["config"].get(k) != want[k])
+        raise DatasetError(f"{str(root)!r} holds a dataset collected with another config (differs in {diff}); "
+                           "choose another out= or delete it")
+    done = {}
+    for entry in manifest["shards"]:
+        path = root / entry["file"]
+        if not path.is_file():
+            continue
+        if sha256_file(path) != entry["sha256"]:
+            raise ChecksumError(f"shard {str(path)!r} fails its checksum; delete it and rerun to recollect it")
+        done[entry["file"]] = entry
+    return done
+
+
+def collect(cfg: CollectConfig, log: Callable[[str], None] = print) -> list[ShardReport]:
+    """Collects (or resumes) the dataset ``cfg`` describes under ``cfg.out``."""
+    validate(cfg)
+    root = pathlib.Path(cfg.out)
+    root.mkdir(parents=True, exist_ok=True)
+    for stale in remove_temp_files(root):
+        log(f"[collect] removed unfinished {stale}")
+    plans, done = plan_shards(cfg), finished_shards(root, cfg)
+    reports = []
+    for plan in plans:
+        if plan.file in done:
+            e = done[plan.file]
+            reports.append(ShardReport(plan.file, plan.episodes, sum(n + 1 for n in e["lengths"]),
+                                       sum(f > 0 for f in e["first_success"]), 0.0, True))
+            log(f"[collect] {plan.file}: done before, skipped")
+            continue
+        t0 = time.perf_counter()
+        env = make_env(MetaWorldConfig(task=plan.task, physics=cfg.physics))
+        if cfg.max_steps > env.max_path_length:
+            raise ConfigError(f"max_steps {cfg.max_steps} exceeds {plan.task}'s max path length {env.max_path_length}")
+        arrays = run_episodes(env, metaworld_policy(plan.task, plan.policy.p_expert),
+                              shard_key(cfg.seed, plan.task, plan.policy.name, plan.index), cfg.batch_size,
+                              max_steps=cfg.max_steps, steps_after_success=cfg.steps_after_success,
+                              render=cfg.render, episodes=plan.episodes)
+        write_npz(root / plan.file, arrays, cfg.compress)
+        done[plan.file] = shard_entry(plan, arrays, root / plan.file)
+        write_manifest(root, build_manifest(cfg, plans, done))
+        e = done[plan.file]
+        report = ShardReport(plan.file, plan.episodes, sum(n + 1 for n in e["lengths"]),
+                             sum(f > 0 for f in e["first_success"]), time.perf_counter() - t0, False)
+        reports.append(report)
+        log(f"[collect] {plan.file}: {report.episodes} episodes, {report.successes} successful, "
+            f"{report.frames} frames, {report.seconds:.1f}s")
+    write_manifest(root, build_manifest(cfg, plans, done))
+    return reports
+
+
+def cli_collect(overrides: list[str]) -> int:
+    """``a2a collect [config=NAME_OR_PATH] [key=value ...]`` (default config: collect)."""
+    cfg = load_cli_config(CollectConfig, "collect", overrides)
+    reports = collect(cfg)
+    c = read_manifest(cfg.out)["counts"]["total"]
+    new = [r for r in reports if not r.skipped]
+    print(f"[collect] {cfg.out}: {c['episodes']} episodes ({c['successes']} successful), {c['frames']} frames; "
+          f"{len(new)} shard(s) collected now, {len(reports) - len(new)} skipped")
+    return 0

@@ -1,0 +1,149 @@
+"""On-disk format of a demonstration dataset (``a2a-demos``, version 1).
+
+One folder per dataset::
+
+    <root>/manifest.json                       what the dataset holds (below)
+    <root>/shards/<task>/<policy>-<index:05d>.npz
+
+A shard is one batch of episodes of one task under one policy, a zip of ``.npy`` arrays
+(``numpy.load`` reads it), every member with a fixed timestamp so the same arrays give the
+same bytes. ``E`` episodes, ``T`` = the longest episode's env steps in the shard::
+
+    frames   uint8   (E, T+1, H, W, 3)  frame 0 = the reset state, frame t = after step t
+    actions  float32 (E, T, A)          action t takes frame t to frame t+1
+    rewards  float32 (E, T)             reward of step t (env step t+1)
+    success  bool    (E, T)             success flag after step t
+    length   int32   (E,)               env steps of each episode; frames 0..length valid
+    obs, qpos, qvel, mocap_pos, mocap_quat   (E, T+1, ...) float32, the state at each frame
+
+Entries past an episode's ``length`` are zeros (padding).
+
+``manifest.json`` (sorted keys, no timestamps, so it is deterministic too): ``format``,
+``version``, ``config`` (the collection config without its output path: tasks, policy mix,
+counts, episode length, seed, render = resolution and camera, physics), ``prompts`` (per task:
+in-domain, AnimateDiff, DreamBooth identifier), ``counts`` (per task and total: episodes,
+successes, frames), ``complete``, and ``shards``: one entry per shard with its ``file``,
+``task``, ``policy``, ``index``, ``episodes``, ``steps``, ``lengths``, ``first_success``
+(1-based step, -1 never), ``bytes`` and ``sha256``.
+
+Every file is written atomically: to a hidden temp file beside it (``.<name>.tmp``), fsynced,
+then renamed, so an interrupted writer leaves no partial file under a real name.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import json
+import os
+import pathlib
+import zipfile
+from typing import Any, Iterator
+
+import numpy as np
+
+FORMAT, VERSION = "a2a-demos", 1
+MANIFEST = "manifest.json"
+_TMP_SUFFIX = ".tmp"
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+
+
+class DatasetError(ValueError):
+    """A dataset folder is missing, of another format or version, incomplete, or lacks what was asked."""
+
+
+class ChecksumError(DatasetError):
+    """A shard's bytes do not match the sha256 in the manifest."""
+
+
+def shard_file(task: str, policy: str, index: int) -> str:
+    """Shard path relative to the dataset root."""
+    return f"shards/{task}/{policy}-{index:05d}.npz"
+
+
+def _tmp_path(path: pathlib.Path) -> pathlib.Path:
+    return path.with_name(f".{path.name}{_TMP_SUFFIX}")
+
+
+def _fsync_dir(path: pathlib.Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_file(path: str | pathlib.Path) -> Iterator[io.BufferedWriter]:
+    """``with atomic_file(p) as f: f.write(...)``: ``p`` appears, complete, only on success."""
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _tmp_path(path)
+    try:
+        with open(tmp, "wb") as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+        _fsync_dir(path.parent)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def remove_temp_files(root: str | pathlib.Path) -> list[pathlib.Path]:
+    """Deletes temp files a killed writer left under ``root``; returns them."""
+    stale = sorted(p for p in pathlib.Path(root).rglob(f".*{_TMP_SUFFIX}") if p.is_file())
+    for p in stale:
+        p.unlink()
+    return stale
+
+
+def write_npz(path: str | pathlib.Path, arrays: dict[str, np.ndarray], compress: bool = True) -> None:
+    """Atomically writes ``arrays`` as an npz with fixed member timestamps (deflate level 1 if
+    ``compress``): equal arrays give equal bytes."""
+    method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
+    with atomic_file(path) as f, zipfile.ZipFile(f, "w", method, compresslevel=1 if compress else None) as zf:
+        for name in sorted(arrays):
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_TIME)
+            info.compress_type = method
+            with zf.open(info, "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.ascontiguousarray(arrays[name]), allow_pickle=False)
+
+
+def sha256_file(path: str | pathlib.Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 22), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def read_shard(root: str | pathlib.Path, entry: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The arrays of the shard a manifest ``entry`` names, after checking its sha256."""
+    path = pathlib.Path(root) / entry["file"]
+    if not path.is_file():
+        raise DatasetError(f"shard {str(path)!r} listed in the manifest is missing")
+    digest = sha256_file(path)
+    if digest != entry["sha256"]:
+        raise ChecksumError(f"shard {str(path)!r} fails its checksum: sha256 {digest}, manifest says "
+                            f"{entry['sha256']}; delete it and rerun the collection to recollect it")
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def write_manifest(root: str | pathlib.Path, manifest: dict[str, Any]) -> None:
+    with atomic_file(pathlib.Path(root) / MANIFEST) as f:
+        f.write((json.dumps(manifest, indent=1, sort_keys=True) + "\n").encode())
+
+
+def read_manifest(root: str | pathlib.Path) -> dict[str, Any]:
+    """The manifest of the dataset at ``root``, refusing other formats and versions."""
+    path = pathlib.Path(root) / MANIFEST
+    if not path.is_file():
+        raise DatasetError(f"no dataset at {str(root)!r}: {str(path)!r} does not exist")
+    manifest = json.loads(path.read_text())
+    if manifest.get("format") != FORMAT or manifest.get("version") != VERSION:
+        raise DatasetError(f"{str(path)!r} is format {manifest.get('format')!r} version "
+                           f"{manifest.get('version')!r}; this code reads {FORMAT!r} version {VERSION}")
+    return manifest
