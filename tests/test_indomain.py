@@ -48,6 +48,16 @@ def test_paper_config_parameter_count():
     assert param_count(shapes) == 108_841_144  # paper: ~109M
 
 
+def test_optional_cross_attention_adds_text_cross_attention_layers(tiny):
+    cfg, data, _, params = tiny
+    model = IndomainUNet(dataclasses.replace(cfg.model, cross_attention=True))
+    cross = jax.eval_shape(lambda k: init_params(model, k, text_len=4), jax.random.key(0))
+    assert {"cross_q", "cross_kv", "cross_out"} <= set(cross["mid_attn"]) and "cross_q" not in params["mid_attn"]
+    eps = jax.eval_shape(lambda p: eps_fn(model, p)(data.latents[:2, 1:], jnp.array([1, 2]),
+                                                    {"frame": data.latents[:2, 0], "text": data.text[:2]}), cross)
+    assert eps.shape == data.latents[:2, 1:].shape
+
+
 def test_wrong_latent_shapes_and_channels_are_named(tiny):
     _, data, model, params = tiny
     x = jnp.asarray(data.latents[:2, 1:])

@@ -146,14 +146,6 @@ class FrameAttention(nn.Module):
         return tokens.reshape(B, F, H, W, C)
 
 
-class GainLayerNorm(nn.Module):
-    """LayerNorm with a gain and no bias (imagen-pytorch's)."""
-
-    @nn.compact
-    def __call__(self, x):
-        return nn.LayerNorm(use_bias=False)(x)
-
-
 class PerceiverAttention(nn.Module):
     heads: int
     head_dim: int
@@ -179,7 +171,8 @@ class PerceiverAttention(nn.Module):
 
 
 class PerceiverResampler(nn.Module):
-    """Text tokens (B, L, D) -> (B, mean_pooled + num_latents, D) latents (imagen-pytorch style)."""
+    """Text tokens (B, L, D) -> (B, mean_pooled + num_latents, D) latents (imagen-pytorch style;
+    its feed-forward LayerNorms have a gain and no bias)."""
 
     depth: int
     num_latents: int
@@ -195,12 +188,12 @@ class PerceiverResampler(nn.Module):
         x_pos = x + nn.Embed(self.max_len, D, name="pos_emb")(jnp.arange(L))
         latents = self.param("latents", nn.initializers.normal(1.0), (self.num_latents, D))
         latents = jnp.broadcast_to(latents, (B, self.num_latents, D))
-        pooled = nn.Dense(D * self.mean_pooled, name="mean_pooled")(GainLayerNorm()(x.mean(axis=1)))
+        pooled = nn.Dense(D * self.mean_pooled, name="mean_pooled")(nn.LayerNorm(use_bias=False)(x.mean(axis=1)))
         latents = jnp.concatenate([pooled.reshape(B, self.mean_pooled, D), latents], axis=1)
         for i in range(self.depth):
             latents = latents + PerceiverAttention(self.heads, self.head_dim, self.dtype, name=f"attn_{i}")(x_pos, latents)
-            h = nn.Dense(4 * D, use_bias=False, dtype=self.dtype, name=f"ff_{i}_in")(GainLayerNorm()(latents))
-            h = nn.Dense(D, use_bias=False, dtype=self.dtype, name=f"ff_{i}_out")(GainLayerNorm()(nn.gelu(h, approximate=False)))
+            h = nn.Dense(4 * D, use_bias=False, dtype=self.dtype, name=f"ff_{i}_in")(nn.LayerNorm(use_bias=False)(latents))
+            h = nn.Dense(D, use_bias=False, dtype=self.dtype, name=f"ff_{i}_out")(nn.LayerNorm(use_bias=False)(nn.gelu(h, approximate=False)))
             latents = latents + h
         return latents.astype(jnp.float32)
 
@@ -272,6 +265,7 @@ class IndomainUNet(nn.Module):
 
 
 def init_params(model: IndomainUNet, key: jax.Array, batch: int = 1, text_len: int = 77) -> Any:
+    """Parameters for ``model`` (their shapes do not depend on ``batch`` or ``text_len``)."""
     c = model.config
     x = jnp.zeros((batch, c.frames, c.latent_size, c.latent_size, c.latent_channels))
     return model.init(key, x, jnp.zeros((batch,), jnp.int32), x[:, 0], jnp.zeros((batch, text_len, c.text_dim)))["params"]
