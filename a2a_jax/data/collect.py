@@ -36,7 +36,7 @@ import jax
 import numpy as np
 
 from a2a_jax.config import ConfigError, load_cli_config, to_dict
-from a2a_jax.data.format import (FORMAT, VERSION, ChecksumError, DatasetError, read_manifest, remove_temp_files,
+from a2a_jax.data.format import (FORMAT, VERSION, DatasetError, check_shard, read_manifest, remove_temp_files,
                                  sha256_file, shard_file, write_manifest, write_npz)
 from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
 from a2a_jax.envs.metaworld.experts import noisy_expert
@@ -277,12 +277,9 @@ def finished_shards(root: pathlib.Path, cfg: CollectConfig) -> dict[str, dict]:
                            "choose another out= or delete it")
     done = {}
     for entry in manifest["shards"]:
-        path = root / entry["file"]
-        if not path.is_file():
-            continue
-        if sha256_file(path) != entry["sha256"]:
-            raise ChecksumError(f"shard {str(path)!r} fails its checksum; delete it and rerun to recollect it")
-        done[entry["file"]] = entry
+        if (root / entry["file"]).is_file():  # a missing one is recollected
+            check_shard(root, entry)
+            done[entry["file"]] = entry
     return done
 
 

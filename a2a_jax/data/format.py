@@ -119,8 +119,8 @@ def sha256_file(path: str | pathlib.Path) -> str:
     return h.hexdigest()
 
 
-def read_shard(root: str | pathlib.Path, entry: dict[str, Any]) -> dict[str, np.ndarray]:
-    """The arrays of the shard a manifest ``entry`` names, after checking its sha256."""
+def check_shard(root: str | pathlib.Path, entry: dict[str, Any]) -> pathlib.Path:
+    """The path of the shard a manifest ``entry`` names, after checking its sha256."""
     path = pathlib.Path(root) / entry["file"]
     if not path.is_file():
         raise DatasetError(f"shard {str(path)!r} listed in the manifest is missing")
@@ -128,7 +128,12 @@ def read_shard(root: str | pathlib.Path, entry: dict[str, Any]) -> dict[str, np.
     if digest != entry["sha256"]:
         raise ChecksumError(f"shard {str(path)!r} fails its checksum: sha256 {digest}, manifest says "
                             f"{entry['sha256']}; delete it and rerun the collection to recollect it")
-    with np.load(path, allow_pickle=False) as z:
+    return path
+
+
+def read_shard(root: str | pathlib.Path, entry: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The arrays of the shard a manifest ``entry`` names, after checking its sha256."""
+    with np.load(check_shard(root, entry), allow_pickle=False) as z:
         return {k: z[k] for k in z.files}
 
 

@@ -83,8 +83,9 @@ class Demos:
 
     def episodes(self, tasks: Sequence[str] | None = None, policies: Sequence[str] | None = None,
                  success_only: bool = False) -> Episodes:
-        """The episodes of ``tasks`` (default all) under ``policies`` (default all); with
-        ``success_only``, only those that reached success."""
+        """The episodes of ``tasks`` (default all) under ``policies`` (default all), in memory
+        (the paper's 25 x 7 set at 512 px is ~18 GB of frames); with ``success_only``, only
+        those that reached success."""
         tasks = self.tasks if tasks is None else tuple(tasks)
         policies = self.policies if policies is None else tuple(policies)
         self._check("task", tasks, self.tasks)
