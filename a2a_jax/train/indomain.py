@@ -48,7 +48,7 @@ import orbax.checkpoint as ocp
 import yaml
 from flax import struct
 
-from a2a_jax.config import ConfigError, load_config, to_dict
+from a2a_jax.config import ConfigError, load_cli_config, load_config, to_dict
 from a2a_jax.diffusion.loss import diffusion_loss
 from a2a_jax.diffusion.sampling import SamplerConfig, ddim_sample
 from a2a_jax.diffusion.schedule import NoiseSchedule, ScheduleConfig, schedule_from_config
@@ -462,9 +462,5 @@ def load_indomain(run_dir: str | pathlib.Path, step: int | None = None, *, ema: 
 
 def cli_train_indomain(overrides: Sequence[str]) -> int:
     """``a2a train-indomain [config=NAME_OR_PATH] [key=value ...]`` (default config: indomain)."""
-    overrides = list(overrides)
-    name = "indomain"
-    if overrides and overrides[0].startswith("config="):
-        name = overrides.pop(0).split("=", 1)[1]
-    train(load_config(IndomainTrainConfig, name, overrides))
+    train(load_cli_config(IndomainTrainConfig, "indomain", overrides))
     return 0
