@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import jax
@@ -17,6 +18,8 @@ def reference_rollout(task: str, seed: int, steps: int):
     """Rolls the goal-hidden reference env under its scripted policy (fed the true goal, since
     some policies read it) and records every post-step state with obs, action, reward, info."""
     env = make_reference_env(task, seed=seed, randomize=True)
+    # re-draws at reset come from numpy's global RNG unless seeded_rand_vec: make them the seed's
+    env.seeded_rand_vec = True
     policy = reference_policy(task)
     obs, _ = env.reset()
     records = []
@@ -28,7 +31,7 @@ def reference_rollout(task: str, seed: int, steps: int):
         obs, reward, _, _, info = env.step(action)
         records.append({"state": reference_state(env), "obs": obs.copy(), "action": action,
                         "reward": float(reward), "info": dict(info),
-                        "task_vars": {k: np.asarray(getattr(env, a), np.float32) for k, a in tv_names.items()}})
+                        "task_vars": {k: np.asarray(getattr(env, a), np.float64) for k, a in tv_names.items()}})
     return records
 
 
@@ -37,12 +40,23 @@ def stack(records):
     return jax.tree_util.tree_map(lambda *x: np.stack(x), *records)
 
 
+def _float64(tree):
+    return jax.tree_util.tree_map(
+        lambda x: x.astype(jnp.float64) if isinstance(x, jax.Array) and jnp.issubdtype(x.dtype, jnp.floating) else x,
+        tree)
+
+
 @functools.cache
 def evaluator(task: str):
     """jitted (batched) ``(state, prev_frame, obs, action, task_vars) -> (our_obs, reward, info)``
-    on reference physics states, through our kinematics only."""
+    on reference physics states, through our kinematics only.
+
+    Evaluated in float64 (call it under ``jax.enable_x64(True)``, as :func:`compare` does): some
+    v3 rewards are ill-conditioned (the gripper-caging margins divide by differences of pad
+    positions that can be ~1e-3), so float32 kinematics (~4e-7 m error on the pads) moves them by
+    more than 1e-4 on a few states; float64 checks the arithmetic of the port itself."""
     env = make_env(task)
-    sim = env.sim
+    sim = dataclasses.replace(env.sim, model=_float64(env.sim.model))
 
     def one(state, prev_frame, ref_obs, action, task_vars):
         data = sim.initial_data().replace(qpos=state["qpos"], qvel=state["qvel"],
@@ -60,11 +74,12 @@ def evaluator(task: str):
 def compare(task: str, records):
     """Returns (our_obs, ref_obs, our_reward, ref_reward, our_info, ref_info) as arrays."""
     batch = stack(records)
-    state = {k: jnp.asarray(v, jnp.float32) for k, v in batch["state"].items()}
-    ref_obs = np.asarray(batch["obs"], np.float32)
-    obs, reward, info = evaluator(task)(state, jnp.asarray(ref_obs[:, 18:36]), jnp.asarray(ref_obs),
-                                        jnp.asarray(batch["action"]),
-                                        {k: jnp.asarray(v) for k, v in batch["task_vars"].items()})
+    with jax.enable_x64(True):
+        state = {k: jnp.asarray(v, jnp.float64) for k, v in batch["state"].items()}
+        ref_obs = np.asarray(batch["obs"], np.float64)
+        obs, reward, info = evaluator(task)(state, jnp.asarray(ref_obs[:, 18:36]), jnp.asarray(ref_obs),
+                                            jnp.asarray(batch["action"], jnp.float64),
+                                            {k: jnp.asarray(v) for k, v in batch["task_vars"].items()})
     ref_info = {k: np.asarray([r["info"][k] for r in records], np.float64) for k in info}
     return np.asarray(obs), ref_obs, np.asarray(reward), np.asarray(batch["reward"]), \
         {k: np.asarray(v) for k, v in info.items()}, ref_info
