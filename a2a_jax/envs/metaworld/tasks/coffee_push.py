@@ -51,4 +51,6 @@ def evaluate(sim, data, tv, obs, action):
                         unscaled_reward=reward)
 
 
-TASK = Task("coffee-push", reset, objects, evaluate)
+# All broad-phase pairs: with MJX's default cap the table/wall boxes crowd the pad-mug and
+# mug-table pairs out of the box-box groups and the fingers pass through the mug (0/4 -> 8/8).
+TASK = Task("coffee-push", reset, objects, evaluate, physics={"max_geom_pairs": -1})
