@@ -16,6 +16,6 @@ physics:
   impl: jax
   solver_iterations: 10
   ls_iterations: 10
-  max_geom_pairs: 8
+  max_geom_pairs: -1
   max_contact_points: 32
   max_mesh_vertices: 64

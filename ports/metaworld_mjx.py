@@ -11,7 +11,7 @@ visual geoms and every body's inertia exactly as metaworld ships them, and edits
 * margins and gaps become 0;
 * robot-robot and robot-floor pairs are excluded (the arm is mocap-driven; the table is in
   between), leaving gripper-object, arm-object, object-object and object-scene pairs;
-* MJX's ``max_geom_pairs`` / ``max_contact_points`` caps bound the contact slots;
+* MJX's ``max_contact_points`` cap bounds the contact slots (``max_geom_pairs`` is off);
 * solver iterations are set to MJX-suited values.
 
 Geom ids are unchanged, so names, ids and ``qpos`` layouts match the reference simulator.
@@ -39,8 +39,12 @@ class ConvertOptions:
     exclude_robot_self: bool = True
     exclude_robot_floor: bool = True
     # MJX broad/narrow phase caps (mujoco_playground's idiom): per collision-function group
-    # keep the `max_geom_pairs` closest geom pairs, per condim keep the deepest contacts.
-    max_geom_pairs: int = 8
+    # keep the `max_geom_pairs` closest geom pairs (-1: all), per condim the deepest contacts.
+    # The broad-phase cap ranks pairs by bounding-sphere distance, so the table and walls (radii
+    # of 0.5 m and more) fill its slots and crowd out the gripper's real contacts: with 8, the
+    # experts of door-close, dial-turn, button-press and assembly failed on every seed (their
+    # hands passed through the objects). Only the contact-point cap is kept by default.
+    max_geom_pairs: int = -1
     max_contact_points: int = 32
     # Physics-only model for MJX: visual mesh geoms become massless dots and their meshes are
     # dropped (MJX carries every mesh's convex data through each call). The host renderer uses

@@ -33,7 +33,7 @@ class PhysicsConfig:
     impl: str = "jax"  # "jax" or "warp" (MuJoCo Warp, GPU, where installed)
     solver_iterations: int = 10
     ls_iterations: int = 10
-    max_geom_pairs: int = 8
+    max_geom_pairs: int = -1  # no broad-phase cap: see ports.metaworld_mjx.ConvertOptions
     max_contact_points: int = 32
     max_mesh_vertices: int = 64
 
@@ -85,7 +85,7 @@ class MetaWorldEnv:
         pos, quat = self.task.objects(sim, data)
         k = pos.shape[0] // 3
         objs = jnp.concatenate([jnp.concatenate([pos[3 * i:3 * i + 3], quat[4 * i:4 * i + 4]]) for i in range(k)])
-        objs = jnp.zeros(OBJ_DIM, jnp.float32).at[: objs.shape[0]].set(objs)
+        objs = jnp.zeros(OBJ_DIM, jnp.float32).at[: objs.shape[0]].set(objs.astype(jnp.float32))
         return jnp.concatenate([hand, gripper[None], objs]).astype(jnp.float32)
 
     def _clip_obs(self, obs):

@@ -16,7 +16,7 @@ A task module defines ``TASK = Task(...)`` with
 * ``reference_vars``: ``task_vars`` key -> reference attribute, so parity tests can set the
   same per-episode values as a reference env (``target_pos`` -> ``_target_pos`` etc. implied);
 * ``physics``: ``PhysicsConfig`` fields this task needs changed from their defaults (e.g.
-  ``{"max_geom_pairs": -1}``); a field the caller set to a non-default value wins.
+  ``{"solver_iterations": 50}``); a field the caller set to a non-default value wins.
 """
 
 from __future__ import annotations

@@ -70,7 +70,4 @@ def evaluate(sim, data, tv, obs, action):
                         unscaled_reward=reward)
 
 
-# All broad-phase pairs: with MJX's default cap the table/wall boxes crowd the pad-handle
-# pairs out of the box-box group and the wrench slips out of the fingers (expert 0/4 -> 4/4).
-TASK = Task("assembly", reset, objects, evaluate, attrs=("WRENCH_HANDLE_LENGTH",),
-            physics={"max_geom_pairs": -1})
+TASK = Task("assembly", reset, objects, evaluate, attrs=("WRENCH_HANDLE_LENGTH",))

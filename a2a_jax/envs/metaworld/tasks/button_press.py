@@ -43,13 +43,5 @@ def evaluate(sim, data, tv, obs, action):
                         unscaled_reward=reward)
 
 
-# MJX's contact broad phase keeps, per collision-function group, the ``max_geom_pairs`` pairs
-# with the smallest bounding-sphere distance. The table's and retaining walls' boxes have big
-# bounding spheres, so their pairs with the fingers/hand fill the default 8 slots of the
-# box-box groups, and the gripper-button pairs are never tested (measured: the expert fails on
-# every seed). All pairs are kept for this task instead.
-PHYSICS = {"max_geom_pairs": -1}
-
-
 TASK = Task("button-press", reset, objects, evaluate,
-            reference_vars={"obj_to_target_init": "_obj_to_target_init"}, physics=PHYSICS)
+            reference_vars={"obj_to_target_init": "_obj_to_target_init"})

@@ -53,4 +53,4 @@ def evaluate(sim, data, tv, obs, action):
 
 # All broad-phase pairs: with MJX's default cap the table/wall boxes crowd the pad-mug and
 # mug-table pairs out of the box-box groups and the fingers pass through the mug (0/4 -> 8/8).
-TASK = Task("coffee-push", reset, objects, evaluate, physics={"max_geom_pairs": -1})
+TASK = Task("coffee-push", reset, objects, evaluate)

@@ -66,13 +66,5 @@ def evaluate(sim, data, tv, obs, action):
                         obj_to_target=target_to_obj, unscaled_reward=reward)
 
 
-# MJX's contact broad phase keeps, per collision-function group, the ``max_geom_pairs`` pairs
-# with the smallest bounding-sphere distance. The table's and retaining walls' boxes have big
-# bounding spheres, so their pairs with the fingers/hand fill the default 8 slots of the
-# box-box groups, and the gripper-dial pairs are never tested (measured: the expert fails on
-# every seed). All pairs are kept for this task instead.
-PHYSICS = {"max_geom_pairs": -1}
-
-
 TASK = Task("dial-turn", reset, objects, evaluate, attrs=("TARGET_RADIUS",),
-            reference_vars={"dial_push_position": "dial_push_position"}, physics=PHYSICS)
+            reference_vars={"dial_push_position": "dial_push_position"})
