@@ -18,6 +18,7 @@ import tempfile
 import time
 
 import a2a_jax  # noqa: F401  (XLA flags, MUJOCO_GL, compile cache)
+from a2a_jax.report import markdown_table
 import jax
 
 from a2a_jax.config import load_config
@@ -66,11 +67,7 @@ def main() -> None:
     print(f"\ndevice: {device}; batch {base.batch_size} envs, <= {base.max_steps} steps, "
           f"{r.height}x{r.width} {'fast' if r.fast else 'default-quality'} renders, policies "
           + ", ".join(f"{p.name} x{p.episodes}" for p in base.policies))
-    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    for i, row in enumerate(rows):
-        print("| " + " | ".join(c.ljust(w) for c, w in zip(row, widths)) + " |")
-        if i == 0:
-            print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
+    print(markdown_table(rows))
 
 
 if __name__ == "__main__":

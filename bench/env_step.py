@@ -11,6 +11,7 @@ import argparse
 import time
 
 import a2a_jax  # noqa: F401  (XLA flags, MUJOCO_GL, compile cache)
+from a2a_jax.report import markdown_table
 import jax
 import numpy as np
 
@@ -74,11 +75,7 @@ def main() -> None:
             fps = render_rate(args.task, size, fast, args.render_frames)
             rows.append((f"render {size}px {'fast' if fast else 'default'}", "-", f"{fps:,.1f} frames/s", "", ""))
     print(f"\n{args.task}, device: {device}")
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    for i, r in enumerate(rows):
-        print("| " + " | ".join(c.ljust(w) for c, w in zip(r, widths)) + " |")
-        if i == 0:
-            print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
+    print(markdown_table(rows))
 
 
 if __name__ == "__main__":
