@@ -49,7 +49,4 @@ def evaluate(sim, data, tv, obs, action):
                         obj_to_target=obj_to_target, unscaled_reward=reward)
 
 
-# All broad-phase pairs: with MJX's default cap the table/wall boxes crowd the pad-plug pairs
-# out of the box-box group (expert 5/8 -> 7/8 within 200 steps; on the reference's own inits
-# 8/8 at 98-142 steps vs the reference's 75-131).
-TASK = Task("peg-unplug-side", reset, objects, evaluate, physics={"max_geom_pairs": -1})
+TASK = Task("peg-unplug-side", reset, objects, evaluate)
