@@ -176,11 +176,7 @@ def _cached_env(config: MetaWorldConfig) -> MetaWorldEnv:
 
     task = get_task(config.task)
     const = task_constants(config.task, task.attrs)
-    # the task's physics overrides apply to fields the caller left at their defaults
-    default = PhysicsConfig()
-    p = dataclasses.replace(config.physics, **{k: v for k, v in task.physics.items()
-                                               if getattr(config.physics, k) == getattr(default, k)})
-    config = dataclasses.replace(config, physics=p)
+    p = config.physics
     options = ConvertOptions(max_mesh_vertices=p.max_mesh_vertices, solver_iterations=p.solver_iterations,
                              ls_iterations=p.ls_iterations, max_geom_pairs=p.max_geom_pairs,
                              max_contact_points=p.max_contact_points)

@@ -113,6 +113,12 @@ class Sim:
         """gymnasium's ``set_state``: write ``qpos``/``qvel`` and run ``mj_forward``."""
         return self.forward(edits, data.replace(qpos=qpos, qvel=qvel))
 
+    def set_obj_xyz(self, edits: ModelEdits, data, pos):
+        """``SawyerXYZEnv._set_obj_xyz``: the object's free joint (``qpos[9:12]``) at ``pos`` (3,),
+        its velocity (``qvel[9:15]``) zeroed, then ``mj_forward``. Tasks whose reference
+        overrides it write their own."""
+        return self.set_state(edits, data, data.qpos.at[9:12].set(pos), data.qvel.at[9:15].set(0.0))
+
     def simulate(self, edits: ModelEdits, data, ctrl, n_frames: int | None = None):
         """``do_simulation``: set ``ctrl`` (nu,) and take ``n_frames`` physics steps."""
         model = self.model_with(edits)

@@ -14,9 +14,7 @@ A task module defines ``TASK = Task(...)`` with
   ``unscaled_reward``) as float32 scalars;
 * ``attrs``: reference-env attribute names copied into ``sim.const`` (e.g. ``"maxDist"``);
 * ``reference_vars``: ``task_vars`` key -> reference attribute, so parity tests can set the
-  same per-episode values as a reference env (``target_pos`` -> ``_target_pos`` etc. implied);
-* ``physics``: ``PhysicsConfig`` fields this task needs changed from their defaults (e.g.
-  ``{"solver_iterations": 50}``); a field the caller set to a non-default value wins.
+  same per-episode values as a reference env (``target_pos`` -> ``_target_pos`` etc. implied).
 """
 
 from __future__ import annotations
@@ -42,7 +40,6 @@ class Task:
     evaluate: Callable
     attrs: tuple[str, ...] = ()
     reference_vars: dict[str, str] = dataclasses.field(default_factory=dict)
-    physics: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def all_reference_vars(self) -> dict[str, str]:
         return {**BASE_REFERENCE_VARS, **self.reference_vars}

@@ -10,17 +10,13 @@ from a2a_jax.envs.metaworld.task import Task, info
 IDEAL_QUAT = (0.707, 0.0, 0.0, 0.707)
 
 
-def set_obj_xyz(sim, edits, data, pos):
-    """``SawyerXYZEnv._set_obj_xyz``: the nut's free joint at ``pos``, its velocity zeroed."""
-    return sim.set_state(edits, data, data.qpos.at[9:12].set(pos), data.qvel.at[9:15].set(0.0))
-
 
 def reset(sim, key):
     edits = sim.default_edits()
     data, init_tcp = sim.reset_hand(edits, sim.initial_data())
     vec = rand_vec_until(sim, key, lambda v: jnp.linalg.norm(v[:2] - v[-3:-1]) >= 0.1)
     obj_init_pos, target = vec[:3], vec[-3:]
-    data = set_obj_xyz(sim, edits, data, obj_init_pos)
+    data = sim.set_obj_xyz(edits, data, obj_init_pos)
     peg_pos = target - jnp.array([0.0, 0.0, 0.05])
     edits = edits.replace(body_pos=edits.body_pos.at[sim.body("peg")].set(peg_pos),
                           site_pos=edits.site_pos.at[sim.site("pegTop")].set(target))

@@ -1,38 +1,23 @@
 """reach (``SawyerReachEnvV3``, reward version v2)."""
 
-import jax
 import jax.numpy as jnp
 
+from a2a_jax.envs.metaworld.helpers import rand_vec_until
 from a2a_jax.envs.metaworld.rotations import scipy_quat_from_matrix
 from a2a_jax.envs.metaworld.shaping import tolerance
-from a2a_jax.envs.metaworld.task import Task, const, info, rand_vec
+from a2a_jax.envs.metaworld.task import Task, const, info
 
 _TARGET_RADIUS = 0.05  # a local of the reference's compute_reward, not an env attribute
-
-
-def _set_obj_xyz(sim, edits, data, pos):
-    """``SawyerXYZEnv._set_obj_xyz``: object free-joint position, zero object velocity."""
-    return sim.set_state(edits, data, data.qpos.at[9:12].set(pos), data.qvel.at[9:15].set(0.0))
 
 
 def reset(sim, key):
     edits = sim.default_edits()
     data, init_tcp = sim.reset_hand(edits, sim.initial_data())
 
-    # redraw (object xyz, goal xyz) while the object and goal are closer than 0.15 in xy
-    def too_close(carry):
-        vec = carry[1]
-        return jnp.linalg.norm(vec[:2] - vec[3:5]) < 0.15
-
-    def redraw(carry):
-        k, _ = carry
-        k, sub = jax.random.split(k)
-        return k, rand_vec(sim, sub)
-
-    key, sub = jax.random.split(key)
-    _, vec = jax.lax.while_loop(too_close, redraw, (key, rand_vec(sim, sub)))
+    # (object xyz, goal xyz), redrawn while they are closer than 0.15 in xy
+    vec = rand_vec_until(sim, key, lambda v: jnp.linalg.norm(v[:2] - v[3:5]) >= 0.15)
     obj_init_pos, target = vec[:3], vec[3:]
-    data = _set_obj_xyz(sim, edits, data, obj_init_pos)
+    data = sim.set_obj_xyz(edits, data, obj_init_pos)
     edits = edits.replace(site_pos=edits.site_pos.at[sim.site("goal")].set(target))
     return data, edits, {"target_pos": target, "obj_init_pos": obj_init_pos, "init_tcp": init_tcp}
 

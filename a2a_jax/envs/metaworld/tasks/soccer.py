@@ -8,10 +8,6 @@ from a2a_jax.envs.metaworld.shaping import hamacher_product, tolerance
 from a2a_jax.envs.metaworld.task import Task, info
 
 
-def set_obj_xyz(sim, edits, data, pos):
-    """``SawyerXYZEnv._set_obj_xyz``: the ball's free joint at ``pos``, its velocity zeroed."""
-    return sim.set_state(edits, data, data.qpos.at[9:12].set(pos), data.qvel.at[9:15].set(0.0))
-
 
 def reset(sim, key):
     edits = sim.default_edits()
@@ -22,7 +18,7 @@ def reset(sim, key):
     obj_z = jnp.asarray(sim.const["init_config"]["obj_init_pos"][2], jnp.float32)
     obj_init_pos = jnp.concatenate([vec[:2], obj_z[None]])
     edits = edits.replace(body_pos=edits.body_pos.at[sim.body("goal_whole")].set(target))
-    data = set_obj_xyz(sim, edits, data, obj_init_pos)
+    data = sim.set_obj_xyz(edits, data, obj_init_pos)
     edits = edits.replace(site_pos=edits.site_pos.at[sim.site("goal")].set(target))
     return data, edits, {"target_pos": target, "obj_init_pos": obj_init_pos, "init_tcp": init_tcp}
 
