@@ -12,10 +12,20 @@ import os as _os
 # Headless rendering: EGL (GPU, or Mesa on CPU) unless the user chose a backend.
 _os.environ.setdefault("MUJOCO_GL", "egl")
 
-# XLA's CPU fusion emitters (jax 0.10) run MJX's kinematics ~200x slower on the Sawyer models
-# (measured: 1.6 s vs 7.6 ms per call on a 2-core CPU); the classic emitters don't. The flag is
-# CPU-only, harmless on GPU, and must be set before JAX starts its backend.
-if "xla_cpu_use_fusion_emitters" not in _os.environ.get("XLA_FLAGS", ""):
+# XLA's CPU fusion emitters (jaxlib 0.10) run MJX's kinematics ~200x slower on the Sawyer models
+# (measured: 1.6 s vs 7.6 ms per call on a 2-core CPU); the classic emitters don't. jaxlib 0.11
+# no longer knows the flag (and aborts on it), so it is set for older jaxlibs only, before JAX
+# starts its backend.
+def _jaxlib_minor() -> tuple[int, int]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return tuple(int(part) for part in version("jaxlib").split(".")[:2])
+    except (PackageNotFoundError, ValueError):
+        return (0, 0)
+
+
+if _jaxlib_minor() < (0, 11) and "xla_cpu_use_fusion_emitters" not in _os.environ.get("XLA_FLAGS", ""):
     _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + " --xla_cpu_use_fusion_emitters=false").strip()
 
 # Persist compiled XLA programs (MJX steps take minutes to compile on CPU) across processes.
