@@ -1,5 +1,5 @@
 """The JAX experts succeed in MJX as metaworld's experts do on CPU MuJoCo, and the env
-flags bad input. CI runs two tasks; ``pytest -m slow`` (or ``bench/expert_success.py``) all."""
+flags bad input. CI runs two tasks; ``pytest -m slow`` all fourteen."""
 
 import jax
 import jax.numpy as jnp
