@@ -22,7 +22,9 @@ Conventions (JAX side):
   SD default) visits 961, 921, ..., 41, 1.
 
 Everything is jit-compatible; the loops are ``lax.scan`` so a 25-step sample traces ``eps_fn``
-once. Wrap calls in ``jax.jit`` (closing over model parameters) to compile them.
+once. Wrap calls in ``jax.jit`` (closing over model parameters) to compile them. An ``eps_fn``
+that cannot be traced (a torch model behind DLPack, see ``a2a_jax.composition``) runs with
+``jit=False``: the same steps in a Python loop, each step's update jitted, ``eps_fn`` called eagerly.
 """
 
 from __future__ import annotations
@@ -160,6 +162,15 @@ def ddim_timesteps(
     return ts.astype(np.int32), (ts - T // num_steps).astype(np.int32)
 
 
+def _ddim_update(schedule, x, eps, t, t_prev, key, final_alpha_cumprod, eta):
+    """One sampler step after ε̂: fresh noise from ``key`` when ``eta > 0``, then ``ddim_step``."""
+    noise = jax.random.normal(key, x.shape, x.dtype) if eta > 0 else None
+    return ddim_step(schedule, x, eps, t, t_prev, eta=eta, noise=noise, final_alpha_cumprod=final_alpha_cumprod)
+
+
+_ddim_update_jit = jax.jit(_ddim_update, static_argnames="eta")
+
+
 def ddim_loop(
     eps_fn: EpsFn,
     schedule: NoiseSchedule,
@@ -171,19 +182,30 @@ def ddim_loop(
     eta: float = 0.0,
     key: jax.Array | None = None,
     final_alpha_cumprod: float = 1.0,
+    jit: bool = True,
 ) -> jax.Array:
-    """DDIM over the given (t, t_prev) pairs, starting from ``x`` = x_{timesteps[0]}."""
+    """DDIM over the given (t, t_prev) pairs, starting from ``x`` = x_{timesteps[0]}.
+
+    ``jit=True``: one ``lax.scan`` (traceable). ``jit=False``: a Python loop calling ``eps_fn``
+    eagerly and a jitted update per step, for eps functions JAX cannot trace; same steps, same
+    noise draws, so both give the same samples for a JAX ``eps_fn``.
+    """
     if eta > 0 and key is None:
         raise ValueError(f"DDIM with eta={eta} needs a PRNG key")
     B = x.shape[0]
     keys = jax.random.split(key if key is not None else jax.random.key(0), len(timesteps))
+    final_alpha_cumprod = jnp.asarray(final_alpha_cumprod, jnp.float32)
+
+    if not jit:
+        for i, (t, t_prev) in enumerate(zip(timesteps.tolist(), prev_timesteps.tolist())):
+            eps = eps_fn(x, jnp.full((B,), t, jnp.int32), cond)
+            x = _ddim_update_jit(schedule, x, eps, t, t_prev, keys[i], final_alpha_cumprod, eta=eta)
+        return x
 
     def body(x, step):
         t, t_prev, k = step
         eps = eps_fn(x, jnp.full((B,), t, jnp.int32), cond)
-        noise = jax.random.normal(k, x.shape, x.dtype) if eta > 0 else None
-        x = ddim_step(schedule, x, eps, t, t_prev, eta=eta, noise=noise, final_alpha_cumprod=final_alpha_cumprod)
-        return x, None
+        return _ddim_update(schedule, x, eps, t, t_prev, k, final_alpha_cumprod, eta), None
 
     x, _ = jax.lax.scan(body, x, (jnp.asarray(timesteps), jnp.asarray(prev_timesteps), keys))
     return x
@@ -203,14 +225,16 @@ def ddim_sample(
     spacing: str = "linspace",
     steps_offset: int = 1,
     set_alpha_to_one: bool = False,
+    jit: bool = True,
 ) -> jax.Array:
     """Samples x_0 from x_T ~ N(0, I) (B, ...). ``guidance=None`` uses ``eps_fn`` as is; a number
-    wraps it in ``cfg(eps_fn, guidance, null_cond)``. ``key`` is needed when ``eta > 0``."""
+    wraps it in ``cfg(eps_fn, guidance, null_cond)``. ``key`` is needed when ``eta > 0``.
+    ``jit=False`` for an ``eps_fn`` JAX cannot trace (see ``ddim_loop``); don't wrap that call in ``jax.jit``."""
     if guidance is not None:
         eps_fn = cfg(eps_fn, guidance, null_cond)
     ts, prev = ddim_timesteps(schedule.num_train_timesteps, num_steps, spacing=spacing, steps_offset=steps_offset)
     final = 1.0 if set_alpha_to_one else schedule.alphas_cumprod[0]
-    return ddim_loop(eps_fn, schedule, x_T, cond, ts, prev, eta=eta, key=key, final_alpha_cumprod=final)
+    return ddim_loop(eps_fn, schedule, x_T, cond, ts, prev, eta=eta, key=key, final_alpha_cumprod=final, jit=jit)
 
 
 def continued_denoising(
@@ -225,11 +249,13 @@ def continued_denoising(
     eta: float = 0.0,
     guidance: float | None = None,
     null_cond: Callable[[Any], Any] | None = None,
+    jit: bool = True,
 ) -> tuple[jax.Array, jax.Array]:
     """Noises a real clip ``x0`` to ``t = noise_level`` and denoises it back with DDIM.
 
     Visits t = noise_level · k / num_steps for k = num_steps..1, then steps to ᾱ = 1 (a clean
     estimate). Returns ``(denoised, noised)``; the noise is ``normal(split(key)[0], x0.shape)``.
+    ``jit=False`` as in ``ddim_loop``.
     """
     T = schedule.num_train_timesteps
     if not 1 <= noise_level < T:
@@ -242,5 +268,5 @@ def continued_denoising(
     x_t = add_noise(schedule, x0, jax.random.normal(k_noise, x0.shape, x0.dtype), noise_level)
     ts = np.round(noise_level * np.arange(num_steps, 0, -1) / num_steps).astype(np.int32)
     prev = np.append(ts[1:], -1).astype(np.int32)
-    x = ddim_loop(eps_fn, schedule, x_t, cond, ts, prev, eta=eta, key=k_sample, final_alpha_cumprod=1.0)
+    x = ddim_loop(eps_fn, schedule, x_t, cond, ts, prev, eta=eta, key=k_sample, final_alpha_cumprod=1.0, jit=jit)
     return x, x_t
