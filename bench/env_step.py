@@ -3,6 +3,11 @@ beside CPU ``metaworld`` in the same run, plus host render frames/s. Prints a ta
 
     python bench/env_step.py                                   # CPU, small sizes
     python bench/env_step.py --envs 1,64,1024,4096 --steps 100 # GPU (see bench/gpu.sh)
+    python bench/env_step.py --physics "" "solver_iterations=4 ls_iterations=8"  # compare settings
+
+Each ``--physics`` entry is a space-separated list of ``PhysicsConfig`` overrides ("" = defaults);
+the table gives the expert's success rate beside each speed, so a faster setting that breaks the
+task shows it.
 """
 
 from __future__ import annotations
@@ -15,20 +20,27 @@ from a2a_jax.report import markdown_table
 import jax
 import numpy as np
 
-from a2a_jax.envs.metaworld.env import make_env
-from a2a_jax.envs.metaworld.rollout import expert_policy, rollout
+from a2a_jax.config import from_dict, merge, parse_overrides, to_dict
+from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
+from a2a_jax.envs.metaworld.rollout import expert_policy, first_success, rollout
 
 
-def mjx_rate(task: str, n_envs: int, steps: int) -> tuple[float, float]:
-    """(compile seconds, env steps/s) of ``steps`` batched env steps at ``n_envs``."""
-    env = make_env(task)
-    state = jax.device_put(env.reset(jax.random.PRNGKey(0), n_envs))
+def physics_variant(overrides: str) -> PhysicsConfig:
+    """``"solver_iterations=4 ls_iterations=8"`` -> PhysicsConfig with those fields replaced."""
+    return from_dict(PhysicsConfig, merge(to_dict(PhysicsConfig()), parse_overrides(overrides.split())))
+
+
+def mjx_rate(task: str, physics: PhysicsConfig, n_envs: int, steps: int) -> tuple[float, float, float]:
+    """(compile seconds, env steps/s, expert success rate within ``steps``) at ``n_envs``."""
+    env = make_env(MetaWorldConfig(task=task, physics=physics))
     t0 = time.perf_counter()
+    state = jax.block_until_ready(jax.device_put(env.reset(jax.random.PRNGKey(0), n_envs)))
     jax.block_until_ready(rollout(env, expert_policy(task), state, steps))
     compile_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    jax.block_until_ready(rollout(env, expert_policy(task), state, steps))
-    return compile_s, n_envs * steps / (time.perf_counter() - t0)
+    _, trace = jax.block_until_ready(rollout(env, expert_policy(task), state, steps))
+    rate = n_envs * steps / (time.perf_counter() - t0)
+    return compile_s, rate, float((first_success(trace["success"]) > 0).mean())
 
 
 def reference_rate(task: str, steps: int) -> float:
@@ -61,19 +73,23 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument("--render-sizes", default="128")
     parser.add_argument("--render-frames", type=int, default=16)
+    parser.add_argument("--physics", nargs="*", default=[""], help="PhysicsConfig override sets to compare")
     args = parser.parse_args()
     device = jax.devices()[0].device_kind
-    rows = [("what", "envs", "env steps/s", "physics steps/s", "compile s")]
+    rows = [("what", "physics", "envs", "env steps/s", "physics steps/s", "expert success", "compile s")]
     ref = reference_rate(args.task, 200)
-    rows.append(("CPU metaworld (1 process)", "1", f"{ref:,.0f}", f"{5 * ref:,.0f}", "-"))
-    for n in (int(x) for x in args.envs.split(",")):
-        compile_s, rate = mjx_rate(args.task, n, args.steps)
-        rows.append((f"MJX on {device}", str(n), f"{rate:,.0f}", f"{5 * rate:,.0f}", f"{compile_s:.0f}"))
-        print(rows[-1], flush=True)
+    rows.append(("CPU metaworld (1 process)", "-", "1", f"{ref:,.0f}", f"{5 * ref:,.0f}", "-", "-"))
+    for overrides in args.physics:
+        physics = physics_variant(overrides)
+        for n in (int(x) for x in args.envs.split(",")):
+            compile_s, rate, success = mjx_rate(args.task, physics, n, args.steps)
+            rows.append((f"MJX on {device}", overrides or "default", str(n), f"{rate:,.0f}",
+                         f"{5 * rate:,.0f}", f"{success:.0%} in {args.steps} steps", f"{compile_s:.0f}"))
+            print(rows[-1], flush=True)
     for size in (int(x) for x in args.render_sizes.split(",")):
         for fast in (False, True):
             fps = render_rate(args.task, size, fast, args.render_frames)
-            rows.append((f"render {size}px {'fast' if fast else 'default'}", "-", f"{fps:,.1f} frames/s", "", ""))
+            rows.append((f"render {size}px {'fast' if fast else 'default'}", "-", "-", f"{fps:,.1f} frames/s", "", "", ""))
     print(f"\n{args.task}, device: {device}")
     print(markdown_table(rows))
 
