@@ -47,12 +47,14 @@ import optax
 import orbax.checkpoint as ocp
 import yaml
 from flax import struct
+from jax.sharding import NamedSharding
 
 from a2a_jax.config import ConfigError, load_cli_config, load_config, to_dict
 from a2a_jax.diffusion.loss import diffusion_loss
 from a2a_jax.diffusion.sampling import SamplerConfig, ddim_sample
 from a2a_jax.diffusion.schedule import NoiseSchedule, ScheduleConfig, schedule_from_config
 from a2a_jax.models.indomain_unet import IndomainUNet, IndomainUNetConfig, drop_text, eps_fn, init_params, param_count
+from a2a_jax.parallel import batch_sharding, check_divisible, device_mesh, replicate
 
 PRECISIONS = {"float32": jnp.float32, "bfloat16": jnp.bfloat16}
 LOG_FIELDS = ("step", "loss", "grad_norm", "steps_per_s")
@@ -93,6 +95,7 @@ class IndomainTrainConfig:
     seed: int = 0
     out_dir: str = "runs/indomain"
     resume: bool = False
+    devices: int = 1  # data-parallel over this many devices (0: all; see a2a_jax.parallel)
     log_every: int = 50
     ckpt_every: int = 2500
     keep_checkpoints: int = 3
@@ -211,7 +214,9 @@ def init_state(key: jax.Array, *, model: IndomainUNet, optim: OptimConfig, text_
 
 
 @functools.partial(
-    jax.jit, static_argnames=("model", "optim", "batch_size", "text_drop_prob", "min_snr_gamma"), donate_argnums=0
+    jax.jit,
+    static_argnames=("model", "optim", "batch_size", "text_drop_prob", "min_snr_gamma", "batch_sharding"),
+    donate_argnums=0,
 )
 def train_step(
     state: TrainState,
@@ -225,11 +230,15 @@ def train_step(
     batch_size: int,
     text_drop_prob: float,
     min_snr_gamma: float | None,
+    batch_sharding: NamedSharding | None = None,
 ) -> tuple[TrainState, dict[str, jax.Array]]:
-    """One AdamW update on a batch drawn from (latents, text) with ``fold_in(key(seed), step)``."""
+    """One AdamW update on a batch drawn from (latents, text) with ``fold_in(key(seed), step)``.
+    ``batch_sharding`` splits the drawn batch over devices (data parallel; params replicated)."""
     k_idx, k_drop, k_loss = jax.random.split(jax.random.fold_in(jax.random.key(seed), state.step), 3)
     idx = jax.random.randint(k_idx, (batch_size,), 0, latents.shape[0])
     clips, txt = latents[idx], text[idx]
+    if batch_sharding is not None:
+        clips, txt = jax.lax.with_sharding_constraint((clips, txt), batch_sharding)
     keep = jax.random.uniform(k_drop, (batch_size,)) >= text_drop_prob
     cond = {"frame": clips[:, 0], "text": txt * keep[:, None, None]}
 
@@ -378,8 +387,12 @@ def train(cfg: IndomainTrainConfig, dataset: LatentClips | None = None) -> Train
     schedule = schedule_from_config(cfg.schedule)
     mgr = checkpoint_manager(run_dir, cfg.keep_checkpoints)
     state = init_state(init_key(cfg.seed), model=model, optim=cfg.optim, text_len=dataset.text.shape[1])
-    device = jax.devices()[0]  # commit every input of train_step to one device: restored arrays are
-    state = jax.device_put(state, device)  # committed, and a committed/uncommitted mix would recompile
+    mesh = device_mesh(cfg.devices)
+    check_divisible(cfg.batch_size, mesh, "batch_size")
+    split = batch_sharding(mesh) if mesh.devices.size > 1 else None
+    # Commit every input of train_step (replicated over the mesh; one device when devices=1):
+    # restored arrays are committed, and a committed/uncommitted mix would recompile.
+    state = replicate(state, mesh)
     latest = mgr.latest_step()
     if latest is not None and not cfg.resume:
         raise ConfigError(f"{run_dir} already has checkpoints (newest: step {latest}); pass resume=true or a new out_dir")
@@ -389,9 +402,9 @@ def train(cfg: IndomainTrainConfig, dataset: LatentClips | None = None) -> Train
         print(f"[indomain] resumed from step {latest} in {run_dir}")
     (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
     print(f"[indomain] {param_count(state.params) / 1e6:.2f}M parameters, {len(dataset.latents)} clips, "
-          f"{cfg.steps} steps, batch {cfg.batch_size}, {cfg.precision}, out {run_dir}")
+          f"{cfg.steps} steps, batch {cfg.batch_size} on {mesh.devices.size} device(s), {cfg.precision}, out {run_dir}")
 
-    latents, text, schedule, seed = jax.device_put((dataset.latents, dataset.text, schedule, np.int32(cfg.seed)), device)
+    latents, text, schedule, seed = replicate((dataset.latents, dataset.text, schedule, np.int32(cfg.seed)), mesh)
     log = ScalarLog(run_dir, latest)
     start = int(state.step)
     losses: list[float] = []
@@ -401,7 +414,7 @@ def train(cfg: IndomainTrainConfig, dataset: LatentClips | None = None) -> Train
         for step in range(start + 1, cfg.steps + 1):
             state, metrics = train_step(
                 state, latents, text, schedule, seed, model=model, optim=cfg.optim, batch_size=cfg.batch_size,
-                text_drop_prob=cfg.text_drop_prob, min_snr_gamma=cfg.min_snr_gamma,
+                text_drop_prob=cfg.text_drop_prob, min_snr_gamma=cfg.min_snr_gamma, batch_sharding=split,
             )
             loss = float(metrics["loss"])
             if not np.isfinite(loss):
