@@ -1,0 +1,112 @@
+"""Frames <-> latents and prompts -> text embeddings for planning, and latent caches from demos.
+
+A :class:`FrameCodec` maps uint8 frames (B, F, H, W, 3) to channels-last SD-style latents
+(B, F, H/8, W/8, 4) (already scaled by the VAE scaling factor) and back. Two codecs:
+
+* ``"animatediff"``: the SD VAE of an AnimateDiff folder, through ``ports.animatediff``
+  (``encode_frames`` / ``decode_latents``);
+* ``"standin"``: a deterministic JAX stand-in with no weights: 8x8 average pooling, then the
+  least-squares inverse of the linear latent->RGB preview (``a2a_jax.train.indomain.LATENT_RGB``);
+  decoding applies the preview and upsamples bilinearly. ``decode(encode(x))`` is ``x`` blurred
+  to 1/8 resolution. For tests and CPU smoke runs only: it is no VAE.
+
+Text: the official in-domain model reads CLIP ViT-B/32 token embeddings (512-d). Until a CLIP
+port exists the stand-in :func:`standin_text` gives each prompt a fixed random (L, D) array
+(seeded by its CRC32), the same one at training and planning time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import zlib
+from typing import Callable, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+CODECS = ("standin", "animatediff")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FrameCodec:
+    """``encode(uint8 (B, F, H, W, 3)) -> (B, F, H/factor, W/factor, 4)``; ``decode`` the inverse."""
+
+    name: str
+    encode: Callable[[jax.Array], jax.Array]
+    decode: Callable[[jax.Array], jax.Array]
+    factor: int = 8
+
+
+def _check_frames(frames) -> None:
+    if frames.ndim != 5 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
+        raise ValueError(f"frames must be uint8 (B, F, H, W, 3), got {frames.dtype} {tuple(frames.shape)}")
+
+
+@functools.cache
+def standin_codec(factor: int = 8) -> FrameCodec:
+    """The weight-free JAX stand-in codec (see the module docstring)."""
+    from a2a_jax.train.indomain import LATENT_RGB
+
+    to_rgb = jnp.asarray(LATENT_RGB)  # (4, 3)
+    to_latent = jnp.asarray(np.linalg.pinv(LATENT_RGB))  # (3, 4)
+
+    @jax.jit
+    def encode(frames):
+        B, F, H, W, _ = frames.shape
+        x = frames.astype(jnp.float32) / 127.5 - 1.0
+        x = x.reshape(B, F, H // factor, factor, W // factor, factor, 3).mean((3, 5))
+        return x @ to_latent
+
+    @jax.jit
+    def decode(latents):
+        B, F, h, w, _ = latents.shape
+        rgb = jax.image.resize(latents @ to_rgb, (B, F, h * factor, w * factor, 3), "linear")
+        return jnp.clip(jnp.round((rgb + 1.0) * 127.5), 0, 255).astype(jnp.uint8)
+
+    def checked_encode(frames):
+        _check_frames(frames)
+        if frames.shape[2] % factor or frames.shape[3] % factor:
+            raise ValueError(f"frame size {frames.shape[2:4]} is not a multiple of the codec factor {factor}")
+        return encode(frames)
+
+    return FrameCodec("standin", checked_encode, decode, factor)
+
+
+def make_codec(name: str, large_path: str = "") -> FrameCodec:
+    """``"standin"`` or ``"animatediff"`` (the VAE of the AnimateDiff folder ``large_path``)."""
+    if name == "standin":
+        return standin_codec()
+    if name == "animatediff":
+        from ports.animatediff import frame_codec
+
+        return frame_codec(large_path)
+    raise ValueError(f"unknown frame codec {name!r}; expected one of {CODECS}")
+
+
+def standin_text(prompts: Sequence[str], length: int, dim: int) -> np.ndarray:
+    """float32 (B, length, dim): a fixed unit-normal array per prompt (seeded by its CRC32)."""
+    return np.stack([np.random.default_rng(zlib.crc32(p.encode())).standard_normal((length, dim)).astype(np.float32)
+                     for p in prompts])
+
+
+def latent_cache_from_demos(demos_path: str, codec: FrameCodec, *, frames: int, clips: int, text_len: int,
+                            text_dim: int, tasks: Sequence[str] | None = None, seed: int = 0,
+                            batch: int = 16, success_only: bool = True):
+    """A :class:`a2a_jax.train.indomain.LatentClips` of ``clips`` clips (1 + ``frames`` frames,
+    spread evenly from a random start to the episode's end, as AVDC) of the demos at
+    ``demos_path``, encoded with ``codec``, with :func:`standin_text` of the in-domain prompts."""
+    from a2a_jax.data.loaders import Demos, video_clips
+    from a2a_jax.train.indomain import LatentClips
+
+    eps = Demos(demos_path).episodes(tasks, success_only=success_only)
+    stream = video_clips(eps, batch, seed=seed, n_frames=1 + frames)
+    latents, prompts = [], []
+    while sum(len(x) for x in latents) < clips:
+        b = next(stream)
+        latents.append(np.asarray(codec.encode(jnp.asarray(b["video"]))))
+        prompts += list(b["in_domain"])
+    latents = np.concatenate(latents)[:clips]
+    prompts = prompts[:clips]
+    return LatentClips(latents.astype(np.float32), standin_text(prompts, text_len, text_dim), tuple(prompts))

@@ -1,0 +1,153 @@
+"""UniPi-style closed-loop visual planning (paper §3.2.1), batched over environments.
+
+At every env step, for all B envs at once: render the current frame, encode it, sample a video
+plan with the composed score (any adaptation mode, :mod:`a2a_jax.composition`) through DDIM
+(official: 25 steps, 8 planned frames), decode, let the inverse dynamics model turn (current
+frame, first planned frame) into the action, execute it, repeat until every env has succeeded
+or ``max_steps`` (the official loop, one env at a time, stops each rollout at its success; here
+a finished env keeps stepping with the batch and its first success is what counts).
+
+Planners share one signature, ``plan(state, frames uint8 (B, H, W, 3), key) -> uint8
+(B, P, H, W, 3)``:
+
+* :class:`VideoPlanner`: the diffusion planner (one batched sampler call per env step; jitted
+  whole when both models are JAX, otherwise the DDIM loop runs in Python around the torch model);
+* :class:`OraclePlanner`: the task's scripted expert stepped from a copy of the state and
+  rendered: the plan a perfect video model would draw. With it the loop measures only the
+  inverse dynamics model and the wiring.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from a2a_jax.composition import CompositionConfig, ScoreModel, composed_eps_fn, composed_frames
+from a2a_jax.diffusion.sampling import SamplerConfig, ddim_sample
+from a2a_jax.envs.metaworld.experts import expert_action
+from a2a_jax.planning.codec import FrameCodec
+from ports.render import RenderConfig
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PlanModel:
+    """A score model plus how to condition it: ``cond(frame_latent (B, h, w, 4), tasks (B,)) -> cond``.
+    ``leading_frames``: how many leading frames of its samples regenerate the observation (the
+    official AnimateDiff + SparseCtrl planner: 1 of 9); plans drop them."""
+
+    score: ScoreModel
+    cond: Callable[[jax.Array, Sequence[str]], Any]
+    leading_frames: int = 0
+
+
+class VideoPlanner:
+    """Samples plans with ``composed_eps_fn(composition, small, large)`` + DDIM (``sampler``;
+    its ``guidance`` must be None: the composition holds w)."""
+
+    def __init__(self, composition: CompositionConfig, small: PlanModel | None, large: PlanModel | None,
+                 codec: FrameCodec, sampler: SamplerConfig, tasks: Sequence[str]):
+        if sampler.guidance is not None:
+            raise ValueError(f"planner sampler.guidance must be null (composition.guidance sets w), got {sampler.guidance}")
+        small = small if composition.uses_small else None
+        large = large if composition.uses_large else None
+        self.eps_fn, self.jittable = composed_eps_fn(composition, small and small.score, large and large.score)
+        self.frames = composed_frames(composition, small and small.score, large and large.score)
+        self.lead = large.leading_frames if large is not None else 0
+        if small is not None and large is not None and large.score.num_frames - small.score.num_frames != self.lead:
+            raise ValueError(f"large model {large.score.name!r} has {large.score.num_frames} frames with {self.lead} "
+                             f"leading observation frame(s), the small one {small.score.num_frames}: they do not align")
+        self.composition, self.small, self.large, self.codec, self.tasks = composition, small, large, codec, tuple(tasks)
+        self.schedule = (small or large).score.schedule
+        self.latent_hw = tuple((large or small).score.latent_hw)
+        s = sampler
+        run = lambda x_T, cond: ddim_sample(self.eps_fn, self.schedule, x_T, cond, num_steps=s.num_steps, eta=s.eta,
+                                            key=jax.random.key(0) if s.eta > 0 else None, spacing=s.spacing,
+                                            steps_offset=s.steps_offset, set_alpha_to_one=s.set_alpha_to_one,
+                                            jit=self.jittable)
+        self._sample = jax.jit(run) if self.jittable else run
+
+    @property
+    def plan_frames(self) -> int:
+        """P: planned frames returned (the large model's leading conditioning frame dropped)."""
+        return self.frames - self.lead
+
+    def plan(self, state, frames: np.ndarray, key: jax.Array) -> np.ndarray:
+        B, H, W, _ = frames.shape
+        f = self.codec.factor
+        if (H // f, W // f) != self.latent_hw:
+            raise ValueError(f"frames {H}x{W} encode to {(H // f, W // f)} latents; the models need {self.latent_hw} "
+                             f"(render at {self.latent_hw[0] * f}x{self.latent_hw[1] * f})")
+        if len(self.tasks) != B:
+            raise ValueError(f"planner was built for {len(self.tasks)} envs, got {B} frames")
+        latent = self.codec.encode(jnp.asarray(frames)[:, None])[:, 0]
+        cond = {}
+        if self.small is not None:
+            cond["small"] = self.small.cond(latent, self.tasks)
+        if self.large is not None:
+            cond["large"] = self.large.cond(latent, self.tasks)
+        x_T = jax.random.normal(key, (B, self.frames, *self.latent_hw, latent.shape[-1]), jnp.float32)
+        x0 = self._sample(x_T, cond)[:, self.lead:]  # drop the regenerated observation frame(s)
+        return np.asarray(self.codec.decode(x0))
+
+
+class OraclePlanner:
+    """The scripted expert's next frame(s): the expert steps ``horizon`` times from the current
+    state (shown the true goal), each state rendered. For wiring tests."""
+
+    def __init__(self, env, task: str, render: RenderConfig, horizon: int = 1):
+        self.env, self.task, self.render, self.horizon = env, task, render, horizon
+        self._expert = jax.jit(lambda s: expert_action(task, s.obs, goal=s.task_vars["target_pos"]))
+
+    @property
+    def plan_frames(self) -> int:
+        return self.horizon
+
+    def plan(self, state, frames: np.ndarray, key: jax.Array) -> np.ndarray:
+        out = []
+        for _ in range(self.horizon):
+            state = self.env.step(state, self._expert(state))
+            out.append(self.env.render(jax.device_get(state), self.render))
+        return np.stack(out, axis=1)
+
+
+@dataclasses.dataclass
+class LoopResult:
+    """``first_success`` (B,) 1-based env step of first success, -1 never; ``steps`` run;
+    ``frames`` uint8 (T+1, K, H, W, 3) achieved and ``plans`` (T, K, P, H, W, 3) planned, for
+    the first K = ``record`` envs."""
+
+    first_success: np.ndarray
+    steps: int
+    frames: np.ndarray
+    plans: np.ndarray
+
+
+def closed_loop(env, planner, idm_fn: Callable, state, key: jax.Array, *, max_steps: int,
+                render: RenderConfig, record: int = 0, log: Callable[[str], None] | None = None) -> LoopResult:
+    """Runs the closed loop from the batched env ``state`` (see the module docstring).
+
+    ``idm_fn(frame, next_frame) -> action (B, 4)``. Step ``t`` samples with ``fold_in(key, t)``.
+    """
+    n = state.obs.shape[0]
+    first = np.full(n, -1)
+    frames = env.render(jax.device_get(state), render)
+    achieved, planned = [frames[:record]], []
+    t = 0
+    while t < max_steps and (first < 0).any():
+        plan = planner.plan(state, frames, jax.random.fold_in(key, t))
+        action = idm_fn(jnp.asarray(frames), jnp.asarray(plan[:, 0]))
+        state = env.step(state, action)
+        t += 1
+        host = jax.device_get(state)
+        first = np.where(np.asarray(host.success) & (first < 0), t, first)
+        frames = env.render(host, render)
+        achieved.append(frames[:record])
+        planned.append(plan[:record])
+        if log is not None and (t % 10 == 0 or not (first < 0).any()):
+            log(f"step {t}/{max_steps}: {int((first > 0).sum())}/{n} succeeded")
+    return LoopResult(first, t, np.stack(achieved), np.stack(planned) if planned else
+                      np.zeros((0, record, planner.plan_frames, *frames.shape[1:]), np.uint8))

@@ -1,0 +1,246 @@
+"""Training the inverse dynamics model: ``a2a train-idm [config=NAME] [key=value ...]``.
+
+Data: the (frame_t, frame_t+1, action_t) transitions of a demonstration dataset
+(:mod:`a2a_jax.data`; paper: the expert + suboptimal mixture, ``configs/collect_idm.yaml``).
+Paper table: AdamW, lr 3e-5, 20 epochs, MSE on the 4-dim action. Epoch ``e`` visits the
+transitions in the order ``default_rng((seed, e)).permutation(N)`` (last partial batch dropped),
+so step ``s``'s batch depends on ``s`` alone and a resumed run equals an uninterrupted one.
+
+With the default conv encoder, encoder and head train together on the frames; with the frozen
+VC-1 encoder every frame is embedded once up front and only the head trains.
+
+Outputs under ``out_dir``, with the in-domain trainer's machinery
+(:mod:`a2a_jax.train.indomain`): ``config.yaml``, ``checkpoints/<step>`` (orbax, atomic),
+``metrics.csv`` / ``metrics.jsonl`` (step, loss, grad_norm, steps_per_s). ``resume=true``
+continues from the newest checkpoint; a non-finite loss stops the run naming the step.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import pathlib
+import time
+from typing import Any, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import orbax.checkpoint as ocp
+import yaml
+from flax import struct
+
+from a2a_jax.config import ConfigError, load_cli_config, load_config, to_dict
+from a2a_jax.planning.idm import IDMConfig, InverseDynamics, init_idm, load_frozen_encoder
+from a2a_jax.train.indomain import ScalarLog, checkpoint_manager, init_key
+
+
+@dataclasses.dataclass(frozen=True)
+class IDMDataConfig:
+    path: str = "outputs/demos/idm"  # a collected dataset folder (a2a collect)
+    tasks: tuple[str, ...] | None = None  # None: every task in it
+    policies: tuple[str, ...] | None = None  # None: every policy (expert + suboptimal)
+
+
+@dataclasses.dataclass(frozen=True)
+class IDMTrainConfig:
+    model: IDMConfig = IDMConfig()
+    data: IDMDataConfig = IDMDataConfig()
+    epochs: int = 20
+    batch_size: int = 64
+    lr: float = 3e-5
+    weight_decay: float = 0.01  # torch AdamW's default
+    grad_clip: float = 1.0
+    seed: int = 0
+    out_dir: str = "runs/idm"
+    resume: bool = False
+    log_every: int = 50
+    ckpt_every: int = 1000
+    keep_checkpoints: int = 2
+
+
+@struct.dataclass
+class IDMState:
+    step: jax.Array  # int32 (): updates applied
+    params: Any  # trainable: {"encoder", "head"} (conv) or {"head"} (frozen encoder)
+    opt_state: Any
+
+
+@dataclasses.dataclass(frozen=True)
+class Transitions:
+    """``inputs`` (E, T+1, ...) per frame: uint8 frames (E, T+1, H, W, 3), or embeddings
+    (E, T+1, D) for a frozen encoder; ``actions`` (E, T, A); ``index`` (N, 2) valid (episode, step)."""
+
+    inputs: np.ndarray
+    actions: np.ndarray
+    index: np.ndarray
+
+    def batch(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        e, t = self.index[rows, 0], self.index[rows, 1]
+        return self.inputs[e, t], self.inputs[e, t + 1], self.actions[e, t]
+
+
+def transition_index(length: np.ndarray, steps: int) -> np.ndarray:
+    """(N, 2) (episode, step) of every valid transition of episodes with ``length`` (E,) steps."""
+    return np.stack(np.nonzero(np.arange(steps)[None] < np.asarray(length)[:, None]), axis=1)
+
+
+def optimizer(cfg: IDMTrainConfig) -> optax.GradientTransformation:
+    return _optimizer(cfg.lr, cfg.weight_decay, cfg.grad_clip)
+
+
+@functools.cache  # one object per setting, so the jitted step (static on it) compiles once per process
+def _optimizer(lr: float, weight_decay: float, grad_clip: float) -> optax.GradientTransformation:
+    return optax.chain(optax.clip_by_global_norm(grad_clip), optax.adamw(lr, weight_decay=weight_decay))
+
+
+def embed_all(model: InverseDynamics, encoder_params, frames: np.ndarray, chunk: int = 64) -> np.ndarray:
+    """uint8 (E, T+1, H, W, 3) -> float32 (E, T+1, D) embeddings, ``chunk`` frames per call."""
+    flat = frames.reshape(-1, *frames.shape[2:])
+    embed = jax.jit(lambda p, x: model.apply({"params": {"encoder": p}}, x, method=InverseDynamics.embed))
+    pad = -len(flat) % chunk
+    flat = np.concatenate([flat, np.zeros((pad, *flat.shape[1:]), flat.dtype)])
+    out = np.concatenate([np.asarray(embed(encoder_params, flat[i:i + chunk])) for i in range(0, len(flat), chunk)])
+    return out[: len(out) - pad].reshape(*frames.shape[:2], -1)
+
+
+def load_transitions(cfg: IDMTrainConfig, model: InverseDynamics, encoder_params=None) -> Transitions:
+    from a2a_jax.data.loaders import Demos
+
+    eps = Demos(cfg.data.path).episodes(cfg.data.tasks, cfg.data.policies)
+    inputs = eps.frames if encoder_params is None else embed_all(model, encoder_params, eps.frames)
+    return Transitions(inputs, eps.actions, transition_index(eps.length, eps.actions.shape[1]))
+
+
+def batch_rows(step: int, n: int, batch_size: int, seed: int) -> np.ndarray:
+    """Transition rows of (0-based) step ``step``: epoch-wise permutations, last partial batch dropped."""
+    per_epoch = n // batch_size
+    epoch, i = divmod(step, per_epoch)
+    return np.random.default_rng((seed, epoch)).permutation(n)[i * batch_size:(i + 1) * batch_size]
+
+
+def _loss(model: InverseDynamics, params, frozen, x0, x1, action):
+    if frozen is None:
+        pred = model.apply({"params": params}, x0, x1)
+    else:
+        pred = model.apply({"params": params}, jnp.concatenate([x0, x1], -1), method=InverseDynamics.head_only)
+    return jnp.mean((pred - action) ** 2)
+
+
+@functools.partial(jax.jit, static_argnames=("model", "tx"), donate_argnums=0)
+def train_step(state: IDMState, x0, x1, action, *, model: InverseDynamics, tx: optax.GradientTransformation):
+    """One AdamW update on a batch; x0, x1: frames (B, H, W, 3) or embeddings (B, D)."""
+    frozen = None if model.config.encoder == "conv" else True
+    loss, grads = jax.value_and_grad(lambda p: _loss(model, p, frozen, x0, x1, action))(state.params)
+    updates, opt_state = tx.update(grads, state.opt_state, state.params)
+    return IDMState(state.step + 1, optax.apply_updates(state.params, updates), opt_state), \
+        {"loss": loss, "grad_norm": optax.tree.norm(grads)}
+
+
+def initial_state(cfg: IDMTrainConfig, model: InverseDynamics, frame_hw) -> IDMState:
+    params = init_idm(model, init_key(cfg.seed), frame_hw)
+    if cfg.model.frozen_encoder:
+        params = {"head": params["head"]}
+    return IDMState(jnp.zeros((), jnp.int32), params, optimizer(cfg).init(params))
+
+
+@dataclasses.dataclass
+class IDMTrainResult:
+    run_dir: pathlib.Path
+    state: IDMState
+    losses: list[float]  # one per step run in this call
+    start_step: int
+    total_steps: int
+
+
+def _check_resumable(run_dir: pathlib.Path, cfg: IDMTrainConfig) -> None:
+    saved = load_config(IDMTrainConfig, run_dir / "config.yaml")
+    for name in ("model", "data", "batch_size", "lr", "weight_decay", "grad_clip", "seed"):
+        if getattr(saved, name) != getattr(cfg, name):
+            raise ConfigError(f"cannot resume {run_dir}: {name} was {getattr(saved, name)!r}, now {getattr(cfg, name)!r}")
+
+
+def train_idm(cfg: IDMTrainConfig, data: Transitions | None = None) -> IDMTrainResult:
+    """Trains (or resumes) the inverse dynamics model; see the module docstring."""
+    model = InverseDynamics(cfg.model)
+    frozen = load_frozen_encoder(cfg.model) if cfg.model.frozen_encoder else None
+    data = data if data is not None else load_transitions(cfg, model, frozen)
+    if len(data.index) < cfg.batch_size:
+        raise ConfigError(f"{cfg.data.path} holds {len(data.index)} transitions, fewer than batch_size={cfg.batch_size}")
+    run_dir = pathlib.Path(cfg.out_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    mgr = checkpoint_manager(run_dir, cfg.keep_checkpoints)
+    frame_hw = data.inputs.shape[2:4] if frozen is None else (cfg.model.vit.image_size,) * 2
+    state = jax.device_put(initial_state(cfg, model, frame_hw), jax.devices()[0])
+    latest = mgr.latest_step()
+    if latest is not None and not cfg.resume:
+        raise ConfigError(f"{run_dir} already has checkpoints (newest: step {latest}); pass resume=true or a new out_dir")
+    if latest is not None:
+        _check_resumable(run_dir, cfg)
+        state = mgr.restore(latest, args=ocp.args.StandardRestore(state))
+        print(f"[idm] resumed from step {latest} in {run_dir}")
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
+    n = len(data.index)
+    total = cfg.epochs * (n // cfg.batch_size)
+    print(f"[idm] encoder {cfg.model.encoder}{' (frozen)' if frozen is not None else ''}, {n} transitions, "
+          f"{cfg.epochs} epochs = {total} steps of batch {cfg.batch_size}, out {run_dir}", flush=True)
+    tx, log = optimizer(cfg), ScalarLog(run_dir, latest)
+    start, losses, window, t_last = int(state.step), [], [], time.perf_counter()
+    try:
+        for step in range(start + 1, total + 1):
+            x0, x1, action = data.batch(batch_rows(step - 1, n, cfg.batch_size, cfg.seed))
+            state, metrics = train_step(state, x0, x1, action, model=model, tx=tx)
+            loss = float(metrics["loss"])
+            if not np.isfinite(loss):
+                mgr.wait_until_finished()
+                good = mgr.latest_step()
+                raise FloatingPointError(f"non-finite IDM loss {loss} at step {step}; stopped. Last good checkpoint: "
+                                         + (f"step {good} in {run_dir / 'checkpoints'}" if good is not None else "none"))
+            losses.append(loss)
+            window.append((loss, float(metrics["grad_norm"])))
+            if step % cfg.log_every == 0 or step == total:
+                rate = len(window) / (time.perf_counter() - t_last)
+                row = {"step": step, "loss": float(np.mean([w[0] for w in window])),
+                       "grad_norm": float(np.mean([w[1] for w in window])), "steps_per_s": rate}
+                log.write(row)
+                print(f"[idm] step {step}/{total} (epoch {(step - 1) * cfg.batch_size // n + 1}) loss {row['loss']:.5f} "
+                      f"{rate:.1f} steps/s", flush=True)
+                window, t_last = [], time.perf_counter()
+            if step % cfg.ckpt_every == 0 or step == total:
+                mgr.save(step, args=ocp.args.StandardSave(state))
+    finally:
+        mgr.wait_until_finished()
+        mgr.close()
+        log.close()
+    return IDMTrainResult(run_dir, state, losses, start, total)
+
+
+def load_idm(run_dir: str | pathlib.Path, step: int | None = None):
+    """(model, params {"encoder", "head"}, config) of a trained IDM; the newest checkpoint unless ``step``."""
+    run_dir = pathlib.Path(run_dir)
+    if not (run_dir / "config.yaml").is_file():
+        raise FileNotFoundError(f"no inverse dynamics run at {str(run_dir)!r} (no config.yaml); train one with a2a train-idm")
+    cfg = load_config(IDMTrainConfig, run_dir / "config.yaml")
+    model = InverseDynamics(cfg.model)
+    mgr = checkpoint_manager(run_dir, cfg.keep_checkpoints)
+    step = mgr.latest_step() if step is None else step
+    if step is None:
+        raise FileNotFoundError(f"no checkpoints in {run_dir / 'checkpoints'}")
+    frame_hw = (cfg.model.conv.image_size,) * 2 if cfg.model.encoder == "conv" else (cfg.model.vit.image_size,) * 2
+    target = jax.eval_shape(lambda: initial_state(cfg, model, frame_hw))
+    state = mgr.restore(step, args=ocp.args.StandardRestore(target))
+    mgr.close()
+    params = state.params if not cfg.model.frozen_encoder else {**state.params, "encoder": load_frozen_encoder(cfg.model)}
+    return model, params, cfg
+
+
+def idm_action_fn(model: InverseDynamics, params):
+    """Jitted ``(frame, next_frame) uint8 (B, H, W, 3) -> action (B, 4)`` clipped to [-1, 1]."""
+    return jax.jit(lambda f0, f1: jnp.clip(model.apply({"params": params}, f0, f1), -1.0, 1.0))
+
+
+def cli_train_idm(overrides: Sequence[str]) -> int:
+    """``a2a train-idm [config=NAME_OR_PATH] [key=value ...]`` (default config: idm)."""
+    train_idm(load_cli_config(IDMTrainConfig, "idm", overrides))
+    return 0
