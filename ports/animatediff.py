@@ -430,6 +430,7 @@ def build_tiny_animatediff(
         DDIMScheduler,
         MotionAdapter,
         SparseControlNetModel,
+        StableDiffusionPipeline,
         UNet2DConditionModel,
         UNetMotionModel,
     )
@@ -457,10 +458,9 @@ def build_tiny_animatediff(
         AnimateDiffPipeline(vae=vae, text_encoder=text, tokenizer=tokenizer, unet=unet, motion_adapter=adapter,
                             scheduler=scheduler).save_pretrained(paths["base"])
     else:
-        base = pathlib.Path(paths["base"])
-        for sub, module in (("unet", unet), ("vae", vae), ("text_encoder", text), ("tokenizer", tokenizer),
-                            ("scheduler", scheduler)):
-            module.save_pretrained(base / sub)
+        StableDiffusionPipeline(vae=vae, text_encoder=text, tokenizer=tokenizer, unet=unet, scheduler=scheduler,
+                                safety_checker=None, feature_extractor=None, requires_safety_checker=False,
+                                ).save_pretrained(paths["base"])
         paths["motion_adapter"] = str(root / "motion_adapter")
         adapter.save_pretrained(paths["motion_adapter"])
     if controlnet:

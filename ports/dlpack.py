@@ -5,7 +5,10 @@
   Writes through one side are seen by the other: treat shared arrays as read-only.
 * Contiguity: DLPack hands over a pointer plus strides, and JAX only takes dense row-major
   buffers, so a strided torch view (a permute, a slice along a non-leading axis) is made
-  contiguous first (one copy, in torch). JAX arrays are always dense.
+  contiguous first (one copy, in torch). JAX arrays are always dense. JAX also needs the data
+  pointer 64-byte aligned (measured on CPU) and silently copies otherwise: views at an offset
+  (``chunk``) stay zero-copy only when the offset is a multiple of 64 bytes, as the cond/uncond
+  halves of a latent batch are (64·B·F·h·w bytes in float32).
 * dtypes: float64 / int64 torch tensors are refused unless JAX runs with x64 (JAX would silently
   downcast them, a hidden copy and a precision change); cast in torch first.
 * Streams (GPU): DLPack's ``stream`` protocol already orders the hand-over (the consumer passes
