@@ -37,7 +37,7 @@ from a2a_jax.diffusion.sampling import SamplerConfig
 from a2a_jax.diffusion.schedule import schedule_from_config
 from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
 from a2a_jax.eval.plan_tables import aggregate, markdown, merge_rows, read_rows, write_rows, write_tables
-from a2a_jax.planning.codec import CODECS, make_codec, standin_text
+from a2a_jax.planning.codec import CODECS, animatediff_codec, standin_codec, standin_text
 from a2a_jax.planning.planner import OraclePlanner, PlanModel, VideoPlanner, closed_loop
 from a2a_jax.prompts import prompt_table, prompts_for
 from ports.render import RenderConfig
@@ -53,7 +53,10 @@ class PlanMethod:
     guidance: float | None = None  # None: the paper's default for the mode
     prior_strength: float | None = None
     indomain: str = ""  # in-domain training run (a2a train-indomain out_dir) for indomain / pa / ipa
-    large: str = ""  # AnimateDiff folder (large_kind animatediff) or an in-domain run (large_kind indomain)
+    # large_kind animatediff: an assembled AnimateDiffPipeline folder, or a YAML file of
+    # ports.animatediff.AnimateDiffConfig fields (base, motion_adapter, controlnet, dtype, ...);
+    # large_kind indomain: an in-domain run standing in for the large model (tests)
+    large: str = ""
     large_kind: str = "animatediff"
 
     def composition(self) -> CompositionConfig | None:
@@ -117,12 +120,14 @@ def validate(cfg: EvalPlanConfig) -> None:
         if comp.uses_small and not has_checkpoint(m.indomain):
             missing.append(f"method {m.name!r} ({m.mode}): in-domain run {m.indomain!r} has no checkpoint "
                            "(a2a train-indomain out_dir=...)")
-        if comp.uses_large:
-            ok = has_checkpoint(m.large) if m.large_kind == "indomain" else bool(m.large) and pathlib.Path(m.large).is_dir()
+        if cfg.codec == "animatediff" and m.large_kind != "animatediff":
+            raise ConfigError(f"method {m.name!r}: codec=animatediff takes the VAE of an AnimateDiff large model; "
+                              f"large_kind is {m.large_kind!r} (use codec=standin)")
+        if comp.uses_large or cfg.codec == "animatediff":
+            ok = has_checkpoint(m.large) if m.large_kind == "indomain" else bool(m.large) and pathlib.Path(m.large).exists()
             if not ok:
-                missing.append(f"method {m.name!r} ({m.mode}): large model {m.large_kind} {m.large!r} not found")
-        if comp.uses_large and cfg.codec == "animatediff" and m.large_kind != "animatediff":
-            raise ConfigError(f"method {m.name!r}: codec=animatediff needs an AnimateDiff large model; use codec=standin")
+                missing.append(f"method {m.name!r} ({m.mode}): large model {m.large_kind} {m.large!r} not found"
+                               + (" (its VAE is the codec)" if not comp.uses_large else ""))
     if missing:
         raise FileNotFoundError("eval-plan: missing checkpoints, nothing was run:\n  " + "\n  ".join(missing))
 
@@ -145,12 +150,26 @@ def indomain_plan_model(run_dir: str, prompt_kind: str = "in_domain") -> PlanMod
     return PlanModel(score, cond)
 
 
-def large_plan_model(method: PlanMethod) -> PlanModel:
-    if method.large_kind == "indomain":
-        return indomain_plan_model(method.large, "animatediff")
-    from ports.animatediff import plan_model
+def animatediff_config(large: str):
+    """``ports.animatediff.AnimateDiffConfig`` from a YAML file of its fields or a pipeline folder."""
+    from ports.animatediff import AnimateDiffConfig
 
-    return plan_model(method.large, method.mode)
+    from a2a_jax.config import load_config
+
+    return load_config(AnimateDiffConfig, large) if large.endswith((".yaml", ".yml")) else AnimateDiffConfig(base=large)
+
+
+def animatediff_plan_model(ad) -> PlanModel:
+    """A loaded AnimateDiff as a PlanModel: each task's AnimateDiff prompt (negative prompt as the
+    unconditional), and with a SparseCtrl ControlNet frame 0 conditioned on the observation latent
+    (that frame is then dropped from plans)."""
+    from ports.animatediff import animatediff_cond, animatediff_score_model
+
+    def cond(latent, tasks):
+        return animatediff_cond(ad, [prompts_for(t).animatediff for t in tasks],
+                                control_latents=latent if ad.controlnet is not None else None)
+
+    return PlanModel(animatediff_score_model(ad), cond, leading_frames=int(ad.controlnet is not None))
 
 
 def build_planner(cfg: EvalPlanConfig, method: PlanMethod, env, task: str, n_envs: int, models: dict):
@@ -164,11 +183,19 @@ def load_method(cfg: EvalPlanConfig, method: PlanMethod) -> dict:
     comp = method.composition()
     if comp is None:
         return {}
-    models = {"codec": make_codec(cfg.codec, method.large)}
+    models = {}
+    if method.large_kind == "animatediff" and (comp.uses_large or cfg.codec == "animatediff"):
+        from ports.animatediff import load_animatediff
+
+        ad = load_animatediff(animatediff_config(method.large))
+        models["large"] = animatediff_plan_model(ad)
+        models["codec"] = animatediff_codec(ad) if cfg.codec == "animatediff" else standin_codec()
+    else:
+        models["codec"] = standin_codec()
+        if comp.uses_large:
+            models["large"] = indomain_plan_model(method.large, "animatediff")
     if comp.uses_small:
         models["small"] = indomain_plan_model(method.indomain)
-    if comp.uses_large:
-        models["large"] = large_plan_model(method)
     return models
 
 

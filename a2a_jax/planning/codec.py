@@ -74,15 +74,12 @@ def standin_codec(factor: int = 8) -> FrameCodec:
     return FrameCodec("standin", checked_encode, decode, factor)
 
 
-def make_codec(name: str, large_path: str = "") -> FrameCodec:
-    """``"standin"`` or ``"animatediff"`` (the VAE of the AnimateDiff folder ``large_path``)."""
-    if name == "standin":
-        return standin_codec()
-    if name == "animatediff":
-        from ports.animatediff import frame_codec
+def animatediff_codec(ad) -> FrameCodec:
+    """The SD VAE of a loaded ``ports.animatediff.AnimateDiff`` (factor ``ad.vae_scale_factor``)."""
+    from ports.animatediff import decode_latents, encode_frames
 
-        return frame_codec(large_path)
-    raise ValueError(f"unknown frame codec {name!r}; expected one of {CODECS}")
+    return FrameCodec("animatediff", lambda frames: encode_frames(ad, frames), lambda z: decode_latents(ad, z),
+                      ad.vae_scale_factor)
 
 
 def standin_text(prompts: Sequence[str], length: int, dim: int) -> np.ndarray:

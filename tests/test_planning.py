@@ -1,0 +1,188 @@
+"""Visual planning: inverse dynamics training, the closed loop (oracle planner), eval tables,
+checkpoint refusals, the planner's composed sampler, the VC-1 loader."""
+
+import dataclasses
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from a2a_jax.config import load_config
+from a2a_jax.eval.plan_tables import aggregate, markdown, merge_rows, write_tables
+from a2a_jax.planning.idm import ConvEncoderConfig, IDMConfig, InverseDynamics, ViTConfig, ViTEncoder
+from a2a_jax.planning.train_idm import IDMTrainConfig, Transitions, train_idm, transition_index
+
+TINY_IDM = IDMConfig(conv=ConvEncoderConfig(32, (8, 16, 16), 32), hidden=(32,))
+
+
+# ------------------------------------------------------------------------------------ tables
+
+
+def _rows(method, task, seen, successes, steps):
+    """successes[seed] = list of rollout bools; steps[seed] = list of first-success steps."""
+    return [{"method": method, "task": task, "seen": seen, "seed": s, "rollout": r, "success": ok,
+             "steps": st if ok else -1}
+            for s, (oks, sts) in enumerate(zip(successes, steps)) for r, (ok, st) in enumerate(zip(oks, sts))]
+
+
+def test_table_aggregation_matches_hand_computed_values(tmp_path):
+    T, F = True, False
+    a = _rows("ipa", "door-close", True, [[T, F, F], [F] * 3, [F] * 3, [F] * 3, [F] * 3],
+              [[40, 0, 0]] + [[0] * 3] * 4)
+    b = _rows("ipa", "door-open", False, [[T] * 3, [T] * 3, [T, T, F], [T] * 3, [T] * 3],
+              [[10, 20, 30]] * 5)
+    c = _rows("pa", "door-close", True, [[T, T, F]], [[50, 70, 0]])
+    table = aggregate(a + b + c)
+    ipa = table["cells"]["ipa"]
+    # per-seed success %: door-close [33.3, 0, 0, 0, 0]; door-open [100, 100, 66.7, 100, 100]
+    assert ipa["door-close"]["mean"] == pytest.approx(100 / 15)
+    assert ipa["door-close"]["std"] == pytest.approx(math.sqrt(((100 / 3 - 100 / 15) ** 2 + 4 * (100 / 15) ** 2) / 4))
+    assert round(ipa["door-close"]["std"], 1) == 14.9  # the paper's value for one success in 15
+    assert ipa["door-open"]["mean"] == pytest.approx(100 - 100 / 15)
+    assert ipa["door-open"]["steps_mean"] == pytest.approx((4 * 60 + 30) / 14)
+    assert ipa["door-close"]["steps_mean"] == 40.0 and ipa["door-close"]["successes"] == 1
+    assert table["overall"]["ipa"] == pytest.approx(50.0)
+    pa = table["cells"]["pa"]["door-close"]
+    assert pa["mean"] == pytest.approx(200 / 3) and pa["std"] is None and pa["steps_mean"] == 60.0
+    md = markdown(table)
+    assert "6.7 ± 14.9" in md and "93.3 ± 14.9" in md and "door-close*" in md and "| 50.0" in md
+    assert "n/a" in md  # pa has no door-open cell
+    paths = write_tables(table, tmp_path, log=lambda s: None)
+    lines = paths["csv"].read_text().splitlines()
+    assert lines[0].startswith("method,task,seen,success_mean,success_std")
+    assert "ipa,door-close,True,6.6667,14.9071,5,15,1,40.00" in lines
+    assert json.loads(paths["json"].read_text())["overall"]["ipa"] == pytest.approx(50.0)
+
+
+def test_separate_runs_merge_newest_row_wins():
+    old = _rows("ipa", "soccer", False, [[False] * 3], [[0] * 3])
+    new = _rows("ipa", "soccer", False, [[True, False, False]], [[12, 0, 0]])
+    other = _rows("pa", "soccer", False, [[False] * 3], [[0] * 3])
+    table = aggregate(merge_rows(old + other, new))
+    assert table["cells"]["ipa"]["soccer"]["mean"] == pytest.approx(100 / 3)
+    assert table["methods"] == ["ipa", "pa"]
+    with pytest.raises(ValueError, match="lacks"):
+        merge_rows([{"method": "x"}])
+
+
+# ----------------------------------------------------------------------- checkpoint refusals
+
+
+def test_eval_plan_refuses_missing_checkpoints_before_env_work(tmp_path, monkeypatch):
+    import a2a_jax.eval.plan as plan
+
+    def no_env(*a, **k):
+        raise AssertionError("an environment was built before the checkpoint check")
+
+    monkeypatch.setattr(plan, "make_env", no_env)
+    cfg = load_config(plan.EvalPlanConfig, "eval_plan", [
+        f"idm={tmp_path / 'no_idm'}", f"out_dir={tmp_path / 'out'}", "tasks=[drawer-open]",
+        f"methods=[{{name: ipa, mode: ipa, indomain: {tmp_path / 'no_indomain'}, large: {tmp_path / 'no_ad'}}}]"])
+    with pytest.raises(FileNotFoundError) as err:
+        plan.evaluate(cfg)
+    msg = str(err.value)
+    assert "no_idm" in msg and "no_indomain" in msg and "no_ad" in msg and "nothing was run" in msg
+    assert not (tmp_path / "out").exists()
+    assert plan.cli_eval_plan([f"idm={tmp_path / 'no_idm'}", "tasks=[drawer-open]",
+                               "methods=[{name: oracle, mode: oracle}]", f"out_dir={tmp_path / 'out'}"]) == 2
+    with pytest.raises(Exception, match="unknown task"):
+        plan.validate(dataclasses.replace(cfg, tasks=("drawer-opn",)))
+
+
+# ------------------------------------------------------------------------ inverse dynamics
+
+
+def _square_transitions(n_eps=6, steps=12, size=32, seed=0) -> Transitions:
+    """A bright square moving by the action's xy (pixels) each step: learnable inverse dynamics."""
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1, 1, (n_eps, steps, 4)).astype(np.float32)
+    actions[..., 2:] = 0.0
+    pos = np.zeros((n_eps, steps + 1, 2))
+    pos[:, 0] = rng.uniform(10, 22, (n_eps, 2))
+    for t in range(steps):
+        pos[:, t + 1] = np.clip(pos[:, t] + 2.0 * actions[:, t, :2], 4, size - 5)
+    yy, xx = np.mgrid[:size, :size]
+    frames = np.zeros((n_eps, steps + 1, size, size, 3), np.uint8)
+    inside = (np.abs(yy - pos[..., 0, None, None]) < 3) & (np.abs(xx - pos[..., 1, None, None]) < 3)
+    frames[inside] = 255
+    return Transitions(frames, actions, transition_index(np.full(n_eps, steps), steps))
+
+
+def test_idm_loss_falls_and_resume_equals_uninterrupted_run(tmp_path):
+    data = _square_transitions()
+    cfg = IDMTrainConfig(model=TINY_IDM, epochs=12, batch_size=16, lr=3e-3, log_every=1000, ckpt_every=8,
+                         out_dir=str(tmp_path / "full"))
+    full = train_idm(cfg, data)
+    assert full.total_steps == 12 * (72 // 16)
+    first, last = np.mean(full.losses[:4]), np.mean(full.losses[-4:])
+    assert last < 0.6 * first, (first, last)
+    # a run killed after 24 steps (its last checkpoint: step 24) and resumed ends where the full run ends
+    half = dataclasses.replace(cfg, epochs=6, out_dir=str(tmp_path / "half"))
+    train_idm(half, data)
+    resumed = train_idm(dataclasses.replace(cfg, out_dir=half.out_dir, resume=True), data)
+    assert resumed.start_step == 24
+    for a, b in zip(jax.tree.leaves(full.state.params), jax.tree.leaves(resumed.state.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(Exception, match="resume=true"):
+        train_idm(cfg, data)
+
+
+def test_idm_nan_loss_stops_naming_the_step(tmp_path):
+    data = _square_transitions(n_eps=2)
+    bad = Transitions(data.inputs, np.full_like(data.actions, np.nan), data.index)
+    cfg = IDMTrainConfig(model=TINY_IDM, epochs=1, batch_size=8, out_dir=str(tmp_path / "nan"))
+    with pytest.raises(FloatingPointError, match="at step 1"):
+        train_idm(cfg, bad)
+
+
+def test_vc1_encoder_needs_a_local_folder_and_loads_timm_weights(tmp_path):
+    """The VC-1 loader maps a timm/MAE ViT state dict onto the Flax ViT; checked against torch's
+    own pre-norm transformer layers (the same block as timm's) on a tiny ViT."""
+    torch = pytest.importorskip("torch")
+    torch.set_num_threads(1)
+    from a2a_jax.planning.idm import load_frozen_encoder
+
+    with pytest.raises(FileNotFoundError, match="vc1_path"):
+        load_frozen_encoder(IDMConfig(encoder="vc1", vc1_path=str(tmp_path / "missing")))
+    vit = ViTConfig(image_size=32, patch=8, width=32, depth=2, heads=4)
+    torch.manual_seed(0)
+    D = vit.width
+    conv = torch.nn.Conv2d(3, D, vit.patch, vit.patch)
+    layers = [torch.nn.TransformerEncoderLayer(D, vit.heads, 4 * D, dropout=0.0, activation="gelu",
+                                               layer_norm_eps=1e-6, batch_first=True, norm_first=True)
+              for _ in range(vit.depth)]
+    norm = torch.nn.LayerNorm(D, eps=1e-6)
+    cls = torch.randn(1, 1, D) * 0.02
+    pos = torch.randn(1, 1 + (vit.image_size // vit.patch) ** 2, D) * 0.02
+    sd = {"cls_token": cls, "pos_embed": pos, "patch_embed.proj.weight": conv.weight, "patch_embed.proj.bias": conv.bias,
+          "norm.weight": norm.weight, "norm.bias": norm.bias, "mask_token": torch.zeros(1, 1, D),
+          "decoder_embed.weight": torch.zeros(4, D)}
+    for i, l in enumerate(layers):
+        b = f"blocks.{i}"
+        sd.update({f"{b}.norm1.weight": l.norm1.weight, f"{b}.norm1.bias": l.norm1.bias,
+                   f"{b}.attn.qkv.weight": l.self_attn.in_proj_weight, f"{b}.attn.qkv.bias": l.self_attn.in_proj_bias,
+                   f"{b}.attn.proj.weight": l.self_attn.out_proj.weight, f"{b}.attn.proj.bias": l.self_attn.out_proj.bias,
+                   f"{b}.norm2.weight": l.norm2.weight, f"{b}.norm2.bias": l.norm2.bias,
+                   f"{b}.mlp.fc1.weight": l.linear1.weight, f"{b}.mlp.fc1.bias": l.linear1.bias,
+                   f"{b}.mlp.fc2.weight": l.linear2.weight, f"{b}.mlp.fc2.bias": l.linear2.bias})
+    folder = tmp_path / "vc1"
+    folder.mkdir()
+    torch.save({"model": {f"module.{k}": v.detach().clone() for k, v in sd.items()}}, folder / "vc1_vitb.pth")
+    params = load_frozen_encoder(IDMConfig(encoder="vc1", vit=vit, vc1_path=str(folder)))
+    frames = np.random.default_rng(0).integers(0, 256, (2, 32, 32, 3), dtype=np.uint8)
+    ours = np.asarray(ViTEncoder(vit).apply({"params": params}, jnp.asarray(frames)))
+    with torch.no_grad():
+        x = torch.from_numpy(frames).permute(0, 3, 1, 2).float() / 255.0
+        x = (x - torch.tensor([0.485, 0.456, 0.406])[:, None, None]) / torch.tensor([0.229, 0.224, 0.225])[:, None, None]
+        h = conv(x).flatten(2).transpose(1, 2)
+        h = torch.cat([cls.expand(2, -1, -1), h], 1) + pos
+        for l in layers:
+            h = l(h)
+        ref = norm(h)[:, 0].numpy()
+    np.testing.assert_allclose(ours, ref, atol=2e-4, rtol=2e-4)
+    wrong = ViTConfig(image_size=32, patch=8, width=32, depth=2, heads=4, mlp_ratio=2.0)
+    with pytest.raises(ValueError, match="fc1"):
+        load_frozen_encoder(IDMConfig(encoder="vc1", vit=wrong, vc1_path=str(folder)))
