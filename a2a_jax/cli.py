@@ -16,6 +16,9 @@ VERBS: dict[str, tuple[str, str]] = {
     "demo": ("a2a_jax.envs.demo:cli_demo", "render a scripted-expert rollout to GIF/MP4, print success"),
     "collect": ("a2a_jax.data.collect:cli_collect", "collect / resume a demonstration dataset (frames, actions, states)"),
     "train-indomain": ("a2a_jax.train.indomain:cli_train_indomain", "train / resume the in-domain latent video model"),
+    "train-idm": ("a2a_jax.planning.train_idm:cli_train_idm", "train / resume the inverse dynamics model (frame pair -> action)"),
+    "eval-plan": ("a2a_jax.eval.plan:cli_eval_plan", "closed-loop visual planning success table: methods x tasks x seeds"),
+    "quickstart": ("a2a_jax.quickstart:cli_quickstart", "the visual-planning pipeline end to end on a tiny default (CPU)"),
 }
 
 
