@@ -28,6 +28,8 @@ class RenderConfig:
     # metaworld's render() (= a raw mujoco.Renderer) shows the corner cameras upside down; the
     # video models want upright frames. False reproduces metaworld's render() exactly.
     flip_vertical: bool = True
+    # procedural sky and grass (ports.textures) instead of the model's own textures (DMC scenes)
+    natural_look: bool = False
 
 
 class HostRenderer:
@@ -40,6 +42,10 @@ class HostRenderer:
             model.cam_pos[model.camera(config.camera).id] = np.asarray(config.camera_pos)
         if config.fast:
             model.vis.quality.offsamples = 0
+        if config.natural_look:
+            from ports.textures import apply_natural_look
+
+            apply_natural_look(model)
         model.vis.global_.offheight = max(model.vis.global_.offheight, config.height)
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, config.width)
         self._base_body_pos = model.body_pos.copy()
@@ -53,6 +59,7 @@ class HostRenderer:
         model.site_pos[:] = self._base_site_pos if site_pos is None else site_pos
         data.qpos[:], data.mocap_pos[:], data.mocap_quat[:] = qpos, mocap_pos, mocap_quat
         mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)  # subtree centres of mass: tracking cameras follow them
         mujoco.mj_camlight(model, data)
         self.renderer.update_scene(data, camera=self.config.camera)
         if self.config.fast:

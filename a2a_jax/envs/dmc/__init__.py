@@ -1,0 +1,1 @@
+"""DeepMind Control humanoid and dog in MJX (``make_env("dmc-humanoid-walk")``)."""

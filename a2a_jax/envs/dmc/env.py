@@ -1,0 +1,252 @@
+"""Batched DeepMind Control humanoid / dog tasks in MJX, with the MetaWorld env's API:
+``reset(key, n_envs) -> State`` and ``step(State, action (B, nu)) -> State``, jitted, vmapped.
+
+One env step = ``action_repeat`` control steps (TD-MPC: 2); one control step = dm_control's
+``n_sub_steps`` physics steps (humanoid 5, dog 3, at 5 ms) with ``ctrl = action`` (unclipped, as
+dm_control; MuJoCo clamps inside). After the physics steps, position- and velocity-dependent
+quantities are recomputed at the new state (dm_control's legacy ``mj_step2``/``mj_step1``
+stepping), acceleration-stage sensors (accelerometer, touch, force) keep the values of the last
+physics step's forward pass, exactly as in dm_control. Reward (summed over the repeats, as
+TD-MPC's ``ActionRepeatWrapper``) and observation are dm_control's (:mod:`tasks`).
+``truncated`` after ``episode_length`` control steps (dm_control: 1,000); DMC has no success
+signal (``success`` stays False). A physics blow-up sets ``nonfinite`` and freezes that env.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+from mujoco import mjx
+
+from a2a_jax.envs.dmc import reset as reset_lib
+from a2a_jax.envs.dmc import tasks
+
+TASKS = {"dmc-humanoid-walk": ("humanoid", "walk"), "dmc-humanoid-stand": ("humanoid", "stand"),
+         "dmc-humanoid-run": ("humanoid", "run"), "dmc-dog-walk": ("dog", "walk")}
+# Video-TADPoLe / Adapt2Act render dm_control's camera 0 (a tracking camera) at these sizes.
+RENDER_CAMERA = {"humanoid": "back", "dog": "y-axis"}
+RENDER_SIZE = {"humanoid": 480, "dog": 512}
+
+
+def task_names() -> list[str]:
+    return list(TASKS)
+
+
+def check_task(name: str) -> tuple[str, str]:
+    if name not in TASKS:
+        raise KeyError(f"unknown DMC task {name!r}; known: {sorted(TASKS)}")
+    return TASKS[name]
+
+
+@dataclasses.dataclass(frozen=True)
+class DmcPhysicsConfig:
+    """Solver budget and MJX contact caps of the converted model (see ports.dmc_mjx)."""
+
+    solver_iterations: int = 10  # Newton; 4 leaves humanoid impacts unconverged (measured)
+    ls_iterations: int = 10
+    max_geom_pairs: int = 8  # per collision-function group, nearest candidates; -1: all
+    max_contact_points: int = 16  # per condim group, deepest contacts; -1: all
+
+
+@dataclasses.dataclass(frozen=True)
+class DmcConfig:
+    task: str = "dmc-humanoid-walk"
+    physics: DmcPhysicsConfig = DmcPhysicsConfig()
+    action_repeat: int = 1  # control steps per env step (TD-MPC: 2)
+    episode_length: int | None = None  # control steps; None: dm_control's (1,000)
+    reset_candidates: int = 16  # humanoid: poses drawn at once for the contact-free rejection
+
+
+@struct.dataclass
+class State:
+    """Batched env state; every leaf has a leading env axis (B, ...)."""
+
+    data: object  # mjx.Data
+    obs: jax.Array  # (B, obs_dim) float32, dm_control's layout
+    reward: jax.Array  # (B,) summed over the action repeats
+    success: jax.Array  # (B,) bool, always False (no success signal in DMC)
+    truncated: jax.Array  # (B,) bool
+    nonfinite: jax.Array  # (B,) bool: physics went non-finite; env frozen
+    steps: jax.Array  # (B,) int32, env steps since reset
+    info: dict  # reward factors of the last control step, (B,) float32 each
+
+
+class DmcEnv:
+    """One DMC task, batched. Build with :func:`make_env`."""
+
+    def __init__(self, config: DmcConfig, mj_model, suite_model, n_sub_steps: int, episode_steps: int,
+                 pairs_suite):
+        self.config = config
+        self.domain, self.task_kind = check_task(config.task)
+        self.mj_model, self.suite_model = mj_model, suite_model
+        self.model = mjx.put_model(mj_model)
+        self.n_sub_steps = n_sub_steps
+        self.episode_length = config.episode_length or episode_steps
+        self.layout = tasks.Layout.of(mj_model)
+        self.action_dim = int(mj_model.nu)
+        self.obs_layout = tasks.obs_layout(self.domain, mj_model)
+        self.obs_dim = max(s.stop for s in self.obs_layout.values())
+        if self.domain == "humanoid":
+            self.move_speed = tasks.HUMANOID_SPEEDS[self.task_kind]
+            self.sampler = reset_lib.JointSampler.of(mj_model)
+            self.penetration = reset_lib.PenetrationTest.of(suite_model, pairs_suite)
+        else:
+            self.move_speed = tasks.DOG_SPEEDS[self.task_kind]
+            self.dog = self._dog_constants()
+        self.reset = jax.jit(self._reset, static_argnums=1)
+        self.step = jax.jit(self.step_batched)
+
+    @property
+    def name(self) -> str:
+        return self.config.task
+
+    # ---- single env ----
+    def _dog_constants(self) -> tasks.DogConstants:
+        import mujoco
+
+        data = mujoco.MjData(self.mj_model)  # default pose, as after dm_control's physics.reset()
+        mujoco.mj_kinematics(self.mj_model, data)
+        heights = data.xpos[[self.layout.body["torso"], self.layout.body["pelvis"]], 2]
+        weight = -self.mj_model.opt.gravity[2] * self.mj_model.body_subtreemass[self.layout.body["torso"]]
+        return tasks.DogConstants(tuple(float(h) * tasks.STAND_HEIGHT_FRACTION for h in heights), float(weight))
+
+    def observe(self, data) -> jax.Array:
+        return (tasks.humanoid_obs if self.domain == "humanoid" else tasks.dog_obs)(self.layout, data)
+
+    def evaluate(self, data) -> tuple[jax.Array, dict]:
+        if self.domain == "humanoid":
+            return tasks.humanoid_reward(self.layout, data, self.move_speed)
+        return tasks.dog_reward(self.layout, data, self.move_speed, self.dog)
+
+    def refresh(self, data):
+        """Position/velocity stages at the current ``qpos``/``qvel`` (dm_control's ``mj_step1``
+        without collision), keeping acceleration-stage sensors."""
+        m = self.model
+        data = mjx.com_vel(m, mjx.com_pos(m, mjx.kinematics(m, data)))
+        return mjx.sensor_vel(m, mjx.sensor_pos(m, data))
+
+    def initial_qpos_qvel_act(self, key):
+        """A start state drawn as dm_control's ``initialize_episode`` does (see :mod:`reset`)."""
+        m, mj = self.model, self.mj_model
+        zeros_v, act = jnp.zeros(mj.nv, jnp.float32), jnp.zeros(mj.na, jnp.float32)
+        if self.domain == "humanoid":
+            keys = jax.random.split(key, self.config.reset_candidates)
+            candidates = jax.vmap(self.sampler.sample)(keys)
+
+            def min_distance(qpos):
+                d = mjx.kinematics(m, mjx.make_data(m).replace(qpos=qpos))
+                return self.penetration.min_distance(d.geom_xpos, d.geom_xmat)
+
+            qpos, _ = reset_lib.first_contact_free(candidates, jax.vmap(min_distance)(candidates))
+            return qpos, zeros_v, act
+        k_yaw, k_vel, k_act = jax.random.split(key, 3)
+        qpos = jnp.asarray(mj.qpos0, jnp.float32).at[3:7].set(
+            reset_lib.heading_quat(jax.random.uniform(k_yaw, (), maxval=2 * jnp.pi)))
+        qvel = zeros_v.at[jnp.array([0, 1, 5])].set(2 * jax.random.normal(k_vel, (3,)))
+        low, high = mj.actuator_ctrlrange[:, 0], mj.actuator_ctrlrange[:, 1]
+        act = jax.random.uniform(k_act, (mj.na,), minval=low, maxval=high)
+        return qpos, qvel, act
+
+    def state_from(self, qpos, qvel, act) -> State:
+        """Env state at a given physics state (``mj_forward``, as after dm_control's reset)."""
+        data = mjx.make_data(self.model).replace(qpos=qpos, qvel=qvel, act=act)
+        data = mjx.forward(self.model, data)
+        _, info = self.evaluate(data)
+        return State(data=data, obs=self.observe(data), reward=jnp.float32(0), success=jnp.bool_(False),
+                     truncated=jnp.bool_(False), nonfinite=jnp.bool_(False), steps=jnp.int32(0),
+                     info={k: jnp.float32(0) for k in info})
+
+    def reset_one(self, key) -> State:
+        return self.state_from(*self.initial_qpos_qvel_act(key))
+
+    def control_step(self, data, action):
+        """One dm_control ``env.step``: (data, reward, reward factors)."""
+        data = data.replace(ctrl=action)
+        data = jax.lax.fori_loop(0, self.n_sub_steps, lambda _, d: mjx.step(self.model, d), data)
+        data = self.refresh(data)
+        reward, info = self.evaluate(data)
+        return data, reward, info
+
+    def step_one(self, state: State, action) -> State:
+        def repeat(data, _):
+            data, reward, info = self.control_step(data, action)
+            return data, (reward, info)
+
+        data, (rewards, infos) = jax.lax.scan(repeat, state.data, None, length=self.config.action_repeat)
+        bad = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
+        nonfinite = state.nonfinite | bad
+        frozen = lambda new, old: jnp.where(nonfinite, old, new)
+        data = jax.tree_util.tree_map(frozen, data, state.data)
+        obs = frozen(self.observe(data), state.obs)
+        info = {k: jnp.where(nonfinite, 0.0, v[-1]) for k, v in infos.items()}
+        steps = state.steps + 1
+        return state.replace(data=data, obs=obs, reward=jnp.where(nonfinite, 0.0, rewards.sum()).astype(jnp.float32),
+                             truncated=steps * self.config.action_repeat >= self.episode_length,
+                             nonfinite=nonfinite, steps=steps, info=info)
+
+    # ---- batched, jitted ----
+    def _reset(self, key, n_envs: int) -> State:
+        return jax.vmap(self.reset_one)(jax.random.split(key, n_envs))
+
+    def step_batched(self, state: State, action) -> State:
+        """Un-jitted batched step, for use inside a caller's jit / scan."""
+        action = jnp.asarray(action, jnp.float32)
+        expected = state.obs.shape[:-1] + (self.action_dim,)
+        if action.shape != expected:
+            raise ValueError(f"{self.name}: action must have shape {expected} (n_envs, {self.action_dim}), "
+                             f"got {action.shape}")
+        return jax.vmap(self.step_one)(state, action)
+
+    # ---- rendering (host, through ports) ----
+    def default_render_config(self):
+        """Video-TADPoLe's view: dm_control camera 0 (tracking), 480 px (humanoid) / 512 px (dog)."""
+        from ports.render import RenderConfig
+
+        size = RENDER_SIZE[self.domain]
+        return RenderConfig(size, size, camera=RENDER_CAMERA[self.domain], camera_pos=None, flip_vertical=False)
+
+    def render(self, state: State, config=None):
+        """uint8 (B, H, W, 3) frames of ``state`` (default: :meth:`default_render_config`)."""
+        return self.render_qpos(state.data.qpos, config)
+
+    def render_qpos(self, qpos, config=None):
+        qpos = np.asarray(qpos)
+        renderer = self._renderer(config or self.default_render_config())
+        empty = np.zeros((qpos.shape[0], 0, 3)), np.zeros((qpos.shape[0], 0, 4))
+        return renderer.render(qpos, *empty)
+
+    @functools.lru_cache(maxsize=4)
+    def _renderer(self, config):
+        """A host renderer of the suite's own (visual) model; the MJX model shares its ids."""
+        from ports.render import HostRenderer
+
+        return HostRenderer(copy.deepcopy(self.suite_model), config)
+
+
+@functools.cache
+def _cached_env(config: DmcConfig) -> DmcEnv:
+    from ports.dmc_mjx import ConvertOptions, candidate_pairs, converted, original_model, suite_timing
+
+    domain, _ = check_task(config.task)
+    p = config.physics
+    mj_model, _ = converted(domain, ConvertOptions(p.solver_iterations, p.ls_iterations, p.max_geom_pairs,
+                                                   p.max_contact_points))
+    suite = original_model(domain)
+    timing = suite_timing(domain)
+    return DmcEnv(config, mj_model, suite, timing.n_sub_steps, timing.episode_steps, candidate_pairs(suite))
+
+
+def make_env(task: str | DmcConfig, **overrides) -> DmcEnv:
+    """``make_env("dmc-dog-walk", action_repeat=2)`` or ``make_env(DmcConfig(...))``; cached per
+    config so compiled functions are shared by every caller in a process."""
+    config = task if isinstance(task, DmcConfig) else DmcConfig(task=task, **overrides)
+    check_task(config.task)
+    if config.action_repeat < 1:
+        raise ValueError(f"action_repeat must be >= 1, got {config.action_repeat}")
+    return _cached_env(config)
