@@ -1,0 +1,373 @@
+"""Policy supervision: ``a2a supervise [config=NAME] [key=value ...]`` trains a TD-MPC policy on a
+task with a reward source — the env's ground-truth reward, or Video-TADPoLe rewards of a video
+model in any adaptation mode — evaluates it, and prints the paper's table.
+
+One training round = N parallel episodes (``n_envs``) of ``episode_length`` agent steps, each
+agent step ``action_repeat`` env steps (official MetaWorld: 200 steps, repeat 2; DMC: repeat 2).
+Rewards are computed once the round's episodes are complete (TADPoLe windows of the whole
+episode batch in a few model calls), the episodes enter the replay buffer, then TD-MPC does one
+update per collected agent step (the first time, after ``seed_steps`` random-action steps, all of
+them at once, as the official loop). ``train_steps`` counts agent steps (the official ``step``;
+the paper's 700k MetaWorld / 2M DMC).
+
+Evaluation (every ``eval_every`` agent steps and at the end): ``eval_episodes`` episodes in
+parallel, planning without exploration noise; MetaWorld success = success at the last step (the
+official ``info['success']``), DMC = ground-truth return. The final evaluation writes GIFs of
+``gif_episodes`` rollouts. Over ``seeds``: mean ± std, in the paper's table layout.
+
+Outputs, per task and seed, under ``out_dir/<task>/<method>/seed_<k>``: ``config.yaml``,
+``checkpoints/<agent step>`` (orbax, atomic: agent, optimizer states, replay buffer, progress;
+``ckpt_every`` rounds), ``metrics.jsonl`` (one row per round; rows past the restored checkpoint are
+dropped on resume), ``eval.jsonl``, ``rollout_<step>.gif``, ``result.json``. ``resume=true``
+continues a killed run bit-exactly: every random draw of round r comes from ``fold_in(seed, r)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import pathlib
+import time
+from typing import Any, Callable, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import orbax.checkpoint as ocp
+import yaml
+
+from a2a_jax.composition import CompositionConfig
+from a2a_jax.config import ConfigError, load_cli_config, load_config, to_dict
+from a2a_jax.report import markdown_table
+from a2a_jax.rewards.tadpole import RewardModel, TadpoleConfig, episode_rewards
+from a2a_jax.rl import tdmpc
+from a2a_jax.rl.envs import action_dim, domain_of, first_env, make_task_env, step_repeat
+from a2a_jax.train.indomain import checkpoint_manager
+
+REWARD_SOURCES = ("ground_truth", "tadpole")
+METHOD_NAMES = {"ground_truth": "Ground-Truth Reward", "vanilla": "Vanilla AnimateDiff", "indomain": "In-Domain-Only",
+                "finetune": "Direct Finetuning", "dreambooth": "Subject Customization", "pa": "Prob. Adaptation",
+                "ipa": "Inverse Prob. Adaptation"}
+
+
+@dataclasses.dataclass(frozen=True)
+class FrameConfig:
+    """Frames the video model scores (official: 512² renders, corner2 moved, for MetaWorld)."""
+
+    height: int = 512
+    width: int = 512
+    camera: str = "corner2"
+
+
+@dataclasses.dataclass(frozen=True)
+class RewardConfig:
+    source: str = "ground_truth"  # "ground_truth" | "tadpole"
+    tadpole: TadpoleConfig = TadpoleConfig()
+    composition: CompositionConfig = CompositionConfig("vanilla")
+    indomain_dir: str = ""  # `a2a train-indomain` run (modes indomain / pa / ipa)
+    large_dir: str = ""  # AnimateDiff / AnimateLCM folder (ports.animatediff; every mode but indomain)
+    frames: FrameConfig = FrameConfig()
+
+    def __post_init__(self):
+        if self.source not in REWARD_SOURCES:
+            raise ValueError(f"unknown reward source {self.source!r}; expected one of {REWARD_SOURCES}")
+
+    @property
+    def method(self) -> str:
+        return "ground_truth" if self.source == "ground_truth" else self.composition.mode
+
+
+@dataclasses.dataclass(frozen=True)
+class SuperviseConfig:
+    tasks: tuple[str, ...] = ("door-open",)
+    seeds: tuple[int, ...] = (1, 2, 3)
+    tdmpc: tdmpc.TDMPCConfig = tdmpc.TDMPCConfig()
+    reward: RewardConfig = RewardConfig()
+    n_envs: int = 1
+    episode_length: int = 200  # agent steps
+    action_repeat: int = 2
+    train_steps: int = 700_000  # agent steps
+    max_buffer_size: int = 1_000_000
+    eval_every: int = 20_000
+    eval_episodes: int = 30
+    gif_episodes: int = 1
+    gif_size: int = 128
+    out_dir: str = "runs/supervise"
+    resume: bool = False
+    ckpt_every: int = 10  # rounds
+    keep_checkpoints: int = 2
+
+    def __post_init__(self):
+        if self.n_envs < 1 or self.episode_length <= self.tdmpc.horizon or self.action_repeat < 1:
+            raise ValueError(f"need n_envs >= 1, episode_length > horizon, action_repeat >= 1; got "
+                             f"{self.n_envs}, {self.episode_length}, {self.action_repeat}")
+
+    @property
+    def steps_per_round(self) -> int:
+        return self.n_envs * self.episode_length
+
+    @property
+    def rounds(self) -> int:
+        return math.ceil(self.train_steps / self.steps_per_round)
+
+
+@dataclasses.dataclass(frozen=True)
+class RewardSource:
+    """What a TADPoLe run needs besides the env: the (composed) model and the frame encoder
+    ``encode(frames uint8 (B, H, W, 3)) -> latents (B, h, w, 4)``."""
+
+    model: RewardModel
+    encode: Callable[[np.ndarray], jax.Array]
+
+
+# ------------------------------------------------------------------------------- episodes
+
+
+def run_episodes(env, told: tdmpc.TOLD, params, key, *, n_envs: int, length: int, repeat: int, step: int,
+                 eval_mode: bool, random_actions: bool = False, frame_fn: Callable | None = None,
+                 gif_envs: int = 0, gif_config=None) -> dict[str, Any]:
+    """N episodes with the planner (or uniform random actions). Returns ``obs`` (N, L+1, D),
+    ``action`` (N, L, A), ``reward`` (N, L) ground truth, ``success`` (N, L), and ``latents``
+    (N, L+1, h, w, 4) when ``frame_fn(state)`` is given, ``gif`` (L+1, g, H, W, 3) for ``gif_envs``."""
+    adim = told.action_dim
+    k_reset, k_plan, k_rand = jax.random.split(key, 3)
+    state = env.reset(k_reset, n_envs)
+    horizon = tdmpc.planning_horizon(told.cfg, step)
+    prev_mean = jnp.zeros((n_envs, told.cfg.horizon, adim))
+    obs, actions, rewards, success, latents, gif = [state.obs], [], [], [], [], []
+    if frame_fn is not None:
+        latents.append(frame_fn(state))
+    if gif_envs:
+        gif.append(env.render(first_env(state, gif_envs), gif_config))
+    for t in range(length):
+        if random_actions:
+            action = jax.random.uniform(jax.random.fold_in(k_rand, t), (n_envs, adim), minval=-1.0, maxval=1.0)
+        else:
+            action, prev_mean = tdmpc.plan(told, params, state.obs, prev_mean, jnp.bool_(t == 0), step,
+                                           jax.random.fold_in(k_plan, t), horizon=horizon, eval_mode=eval_mode)
+        state, reward, succ = step_repeat(env, state, action, repeat)
+        obs.append(state.obs)
+        actions.append(jnp.clip(action, -1.0, 1.0))
+        rewards.append(reward)
+        success.append(succ)
+        if frame_fn is not None:
+            latents.append(frame_fn(state))
+        if gif_envs:
+            gif.append(env.render(first_env(state, gif_envs), gif_config))
+    out = {"obs": jnp.stack(obs, 1), "action": jnp.stack(actions, 1), "reward": jnp.stack(rewards, 1),
+           "success": jnp.stack(success, 1)}
+    if frame_fn is not None:
+        out["latents"] = jnp.stack(latents, 1)
+    if gif_envs:
+        out["gif"] = np.stack(gif)
+    return out
+
+
+def evaluate(env, told, params, cfg: SuperviseConfig, key, step: int, gif_envs: int = 0) -> dict[str, Any]:
+    """Success rate (%) at the last step, success at any step (%), mean ground-truth return."""
+    from ports.render import RenderConfig
+
+    gif_config = RenderConfig(height=cfg.gif_size, width=cfg.gif_size) if domain_of(cfg.tasks[0]) == "metaworld" else None
+    ep = run_episodes(env, told, params, key, n_envs=cfg.eval_episodes, length=cfg.episode_length,
+                      repeat=cfg.action_repeat, step=step, eval_mode=True, gif_envs=gif_envs, gif_config=gif_config)
+    success = np.asarray(ep["success"])
+    out = {"step": step, "success_rate": 100.0 * float(success[:, -1].mean()),
+           "success_any": 100.0 * float(success.max(1).mean()), "return": float(np.asarray(ep["reward"]).sum(1).mean())}
+    if gif_envs:
+        out["gif"] = ep["gif"]
+    return out
+
+
+# ---------------------------------------------------------------------------------- a run
+
+
+@dataclasses.dataclass
+class RunResult:
+    run_dir: pathlib.Path
+    agent: tdmpc.AgentState
+    replay: tdmpc.Replay
+    evals: list[dict]
+    start_round: int
+
+
+def _jsonl_keep(path: pathlib.Path, keep: Callable[[dict], bool]) -> None:
+    if path.exists():
+        rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+        path.write_text("".join(json.dumps(r) + "\n" for r in rows if keep(r)))
+
+
+def _jsonl_append(path: pathlib.Path, row: dict) -> None:
+    with open(path, "a") as f:
+        f.write(json.dumps(row) + "\n")
+
+
+def _frame_fn(env, source: RewardSource | None, cfg: SuperviseConfig):
+    if source is None:
+        return None
+    from ports.render import RenderConfig
+
+    f = cfg.reward.frames
+    render_cfg = RenderConfig(height=f.height, width=f.width, camera=f.camera)
+    return lambda state: source.encode(env.render(state, render_cfg))
+
+
+def train_run(cfg: SuperviseConfig, task: str, seed: int, run_dir: pathlib.Path, source: RewardSource | None = None,
+              on_round: Callable[[int], None] | None = None) -> RunResult:
+    """Trains (or resumes) one seed on one task; see the module docstring."""
+    if cfg.reward.source == "tadpole" and source is None:
+        raise ValueError("reward source 'tadpole' needs a RewardSource (model + frame encoder)")
+    env = make_task_env(task)
+    k_init, key = jax.random.split(jax.random.key(seed))
+    state0 = env.reset(jax.random.key(0), 1)
+    told = tdmpc.TOLD(cfg.tdmpc, int(state0.obs.shape[-1]), action_dim(env))
+    capacity = min(cfg.max_buffer_size, cfg.rounds * cfg.steps_per_round)
+    agent = tdmpc.init_agent(told, k_init)
+    replay = tdmpc.init_replay(capacity, told.obs_dim, told.action_dim)
+    progress = {"round": jnp.zeros((), jnp.int32), "updates": jnp.zeros((), jnp.int32)}
+    run_dir.mkdir(parents=True, exist_ok=True)
+    mgr = checkpoint_manager(run_dir, cfg.keep_checkpoints)
+    latest = mgr.latest_step()
+    if latest is not None and not cfg.resume:
+        raise ConfigError(f"{run_dir} already has checkpoints (newest: step {latest}); pass resume=true or a new out_dir")
+    metrics_path, eval_path = run_dir / "metrics.jsonl", run_dir / "eval.jsonl"
+    if latest is not None:
+        saved = load_config(SuperviseConfig, run_dir / "config.yaml")
+        for name in ("tdmpc", "reward", "n_envs", "episode_length", "action_repeat", "max_buffer_size"):
+            if getattr(saved, name) != getattr(cfg, name):
+                raise ConfigError(f"cannot resume {run_dir}: {name} was {getattr(saved, name)!r}, now {getattr(cfg, name)!r}")
+        target = {"agent": agent, "replay": replay, "progress": progress}
+        restored = mgr.restore(latest, args=ocp.args.StandardRestore(target))
+        agent, replay, progress = restored["agent"], restored["replay"], restored["progress"]
+        print(f"[supervise] resumed {run_dir} at agent step {latest}", flush=True)
+    else:
+        for p in (metrics_path, eval_path):
+            p.unlink(missing_ok=True)
+    resumed_at = latest or 0
+    _jsonl_keep(metrics_path, lambda r: r["step"] <= resumed_at)
+    _jsonl_keep(eval_path, lambda r: r["step"] <= resumed_at)
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
+    frame_fn = _frame_fn(env, source, cfg)
+    start, updates = int(progress["round"]), int(progress["updates"])
+    per_round, evals = cfg.steps_per_round, []
+    if eval_path.exists():
+        evals = [json.loads(line) for line in eval_path.read_text().splitlines() if line.strip()]
+    print(f"[supervise] {task} seed {seed}: {cfg.reward.method}, {cfg.rounds} rounds x {cfg.n_envs} envs x "
+          f"{cfg.episode_length} steps, buffer {capacity}, out {run_dir}", flush=True)
+    t_last = time.perf_counter()
+    try:
+        for r in range(start, cfg.rounds):
+            step = r * per_round
+            k_round = jax.random.fold_in(key, r)
+            k_ep, k_reward, k_update, k_eval = jax.random.split(k_round, 4)
+            ep = run_episodes(env, told, agent.params, k_ep, n_envs=cfg.n_envs, length=cfg.episode_length,
+                              repeat=cfg.action_repeat, step=step, eval_mode=False,
+                              random_actions=step < cfg.tdmpc.seed_steps, frame_fn=frame_fn)
+            if source is None:
+                reward = ep["reward"]
+            else:
+                reward = episode_rewards(source.model, cfg.reward.tadpole, ep["latents"], ep["success"], k_reward)
+            tdmpc.check_capacity(replay, per_round)
+            replay = tdmpc.add_episodes(replay, ep["obs"], ep["action"], reward, horizon=cfg.tdmpc.horizon)
+            collected = step + per_round
+            metrics: dict[str, Any] = {}
+            if collected >= cfg.tdmpc.seed_steps:
+                while updates < collected:
+                    agent, replay, metrics = tdmpc.update(told, agent, replay, jax.random.fold_in(k_update, updates),
+                                                          num_updates=per_round)
+                    updates += per_round
+            row = {"step": collected, "round": r, "episode_reward": float(jnp.mean(reward.sum(1))),
+                   "episode_gt_reward": float(jnp.mean(ep["reward"].sum(1))),
+                   "success": 100.0 * float(jnp.mean(ep["success"][:, -1])),
+                   **{k: float(v) for k, v in metrics.items()}}
+            if metrics and not all(np.isfinite(v) for v in row.values()):
+                raise FloatingPointError(f"non-finite training metrics at agent step {collected}: {row}; stopped "
+                                         f"(last good checkpoint: {mgr.latest_step()})")
+            now = time.perf_counter()
+            row["steps_per_s"] = per_round / (now - t_last)
+            t_last = now
+            _jsonl_append(metrics_path, row)
+            last = r == cfg.rounds - 1
+            if last or collected // cfg.eval_every > step // cfg.eval_every:
+                ev = evaluate(env, told, agent.params, cfg, k_eval, collected, gif_envs=cfg.gif_episodes if last else 0)
+                gif = ev.pop("gif", None)
+                if gif is not None:
+                    from a2a_jax.envs.demo import write_video
+
+                    write_video(str(run_dir / f"rollout_{collected}.gif"), np.concatenate(list(gif.transpose(1, 0, 2, 3, 4)), 2), 20)
+                evals.append(ev)
+                _jsonl_append(eval_path, ev)
+                print(f"[supervise] {task} seed {seed} step {collected}: eval success {ev['success_rate']:.1f}% "
+                      f"return {ev['return']:.2f}", flush=True)
+            print(f"[supervise] {task} seed {seed} round {r + 1}/{cfg.rounds} step {collected} reward "
+                  f"{row['episode_reward']:.2f} gt {row['episode_gt_reward']:.2f} {row['steps_per_s']:.1f} steps/s", flush=True)
+            if last or (r + 1) % cfg.ckpt_every == 0:
+                progress = {"round": jnp.asarray(r + 1, jnp.int32), "updates": jnp.asarray(updates, jnp.int32)}
+                mgr.save(collected, args=ocp.args.StandardSave({"agent": agent, "replay": replay, "progress": progress}))
+            if on_round is not None:
+                on_round(r)
+    finally:
+        mgr.wait_until_finished()
+        mgr.close()
+    if evals:
+        (run_dir / "result.json").write_text(json.dumps({"task": task, "seed": seed, "method": cfg.reward.method, **evals[-1]}))
+    return RunResult(run_dir, agent, replay, evals, start)
+
+
+# --------------------------------------------------------------------------------- tables
+
+
+def _cell(values: Sequence[float]) -> str:
+    return f"{np.mean(values):.1f} ± {np.std(values):.1f}"
+
+
+def results_table(results: Sequence[dict]) -> str:
+    """The paper's layout. MetaWorld: rows = methods, columns = tasks + Overall (success %,
+    mean ± std over seeds). DMC: rows = tasks, columns = methods (episode return)."""
+    methods = list(dict.fromkeys(r["method"] for r in results))
+    tasks = list(dict.fromkeys(r["task"] for r in results))
+    cell = lambda m, t, key: [r[key] for r in results if r["method"] == m and r["task"] == t]
+    if all(domain_of(t) == "dmc" for t in tasks):
+        rows = [["Episode Return"] + [METHOD_NAMES.get(m, m) for m in methods]]
+        rows += [[t] + [_cell(cell(m, t, "return")) if cell(m, t, "return") else "-" for m in methods] for t in tasks]
+        return markdown_table(rows)
+    rows = [["Success Rate (%) w/"] + tasks + ["Overall"]]
+    for m in methods:
+        means = [np.mean(cell(m, t, "success_rate")) for t in tasks if cell(m, t, "success_rate")]
+        rows.append([METHOD_NAMES.get(m, m)] + [_cell(cell(m, t, "success_rate")) if cell(m, t, "success_rate") else "-"
+                                                 for t in tasks] + [f"{np.mean(means):.1f}"])
+    return markdown_table(rows)
+
+
+# ----------------------------------------------------------------------------- reward model
+
+
+def reward_source_from_config(cfg: RewardConfig, task: str) -> RewardSource:
+    """Loads the video model(s) of ``cfg.composition`` and the SD VAE encoder (ports.animatediff)."""
+    try:
+        from ports import animatediff
+    except ImportError as e:
+        raise ValueError(f"TADPoLe rewards need ports.animatediff (VAE encoder, AnimateDiff): {e}") from e
+    return animatediff.reward_source(cfg, task)
+
+
+def supervise(cfg: SuperviseConfig, source_for: Callable[[str], RewardSource | None] | None = None) -> list[dict]:
+    """Every task x seed; returns the final evaluations and prints the table."""
+    results = []
+    for task in cfg.tasks:
+        if cfg.reward.source == "ground_truth":
+            source = None
+        else:
+            source = source_for(task) if source_for is not None else reward_source_from_config(cfg.reward, task)
+        for seed in cfg.seeds:
+            run_dir = pathlib.Path(cfg.out_dir) / task / cfg.reward.method / f"seed_{seed}"
+            res = train_run(cfg, task, seed, run_dir, source)
+            results.append({"task": task, "seed": seed, "method": cfg.reward.method, **res.evals[-1]})
+    print(results_table(results))
+    return results
+
+
+def cli_supervise(overrides: Sequence[str]) -> int:
+    """``a2a supervise [config=NAME_OR_PATH] [key=value ...]`` (default config: supervise_metaworld)."""
+    supervise(load_cli_config(SuperviseConfig, "supervise_metaworld", overrides))
+    return 0

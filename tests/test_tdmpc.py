@@ -1,0 +1,116 @@
+"""TD-MPC in JAX: prioritized replay semantics, planning shapes, learning a small MJX task with
+the ground-truth reward, and a killed + resumed run equal to an uninterrupted one."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from a2a_jax.config import load_config
+from a2a_jax.rl import tdmpc
+from a2a_jax.rl.envs import make_task_env
+from a2a_jax.rl.supervise import SuperviseConfig, run_episodes, train_run
+
+TINY = tdmpc.TDMPCConfig(iterations=2, num_samples=32, num_elites=4, horizon=3, batch_size=8, enc_dim=16,
+                         mlp_dim=32, latent_dim=8, seed_steps=0)
+
+
+def test_replay_priorities_and_per_sampling():
+    replay = tdmpc.init_replay(64, 3, 2)
+    obs = jnp.arange(2 * 11 * 3, dtype=jnp.float32).reshape(2, 11, 3)
+    act = jnp.ones((2, 10, 2))
+    rew = jnp.arange(20, dtype=jnp.float32).reshape(2, 10)
+    replay = tdmpc.add_episodes(replay, obs, act, rew, horizon=3)
+    prio = np.asarray(replay.priority)
+    assert int(replay.size) == 20
+    # first episodes get priority 1, each episode's last `horizon` rows 0, unfilled rows 0
+    np.testing.assert_array_equal(prio[:20], np.tile([1.0] * 7 + [0.0] * 3, 2))
+    assert prio[20:].sum() == 0
+    np.testing.assert_array_equal(np.asarray(replay.next_obs[9]), np.asarray(obs[0, 10]))
+    np.testing.assert_array_equal(np.asarray(replay.obs[10]), np.asarray(obs[1, 0]))
+    # new episodes enter at the current max priority
+    replay = replay.replace(priority=replay.priority.at[3].set(5.0))
+    replay = tdmpc.add_episodes(replay, obs, act, rew, horizon=3)
+    assert float(replay.priority[20]) == 5.0 and float(replay.priority[29]) == 0.0
+    with pytest.raises(ValueError, match="replay buffer full"):
+        tdmpc.check_capacity(replay, 40)
+    # PER: no zero-priority row, sampling without replacement, (size p)^-beta / max weights,
+    # sub-trajectories of horizon + 1 consecutive rows
+    cfg = TINY
+    counts = np.zeros(64)
+    for i in range(300):
+        idx, w, o, no, a, r = tdmpc.sample_batch(cfg, replay, jax.random.key(i))
+        idx = np.asarray(idx)
+        assert len(set(idx.tolist())) == cfg.batch_size
+        assert (np.asarray(replay.priority)[idx] > 0).all()
+        assert no.shape == (4, 8, 3) and r.shape == (4, 8)
+        np.testing.assert_array_equal(np.asarray(r[2]), np.asarray(replay.reward)[idx + 2])
+        p = np.asarray(replay.priority) ** cfg.per_alpha
+        p = p / p.sum()
+        want = (int(replay.size) * p[idx]) ** -cfg.per_beta
+        np.testing.assert_allclose(np.asarray(w), want / want.max(), rtol=1e-5)
+        counts[idx] += 1
+    assert counts[3] > counts[4]  # the priority-5 row is drawn more often
+
+
+def test_plan_shapes_and_bounds():
+    told = tdmpc.TOLD(TINY, obs_dim=5, action_dim=2)
+    agent = tdmpc.init_agent(told, jax.random.key(0))
+    obs = jax.random.normal(jax.random.key(1), (3, 5))
+    mean0 = jnp.zeros((3, TINY.horizon, 2))
+    for h in (1, 3):
+        a, mean = tdmpc.plan(told, agent.params, obs, mean0, jnp.bool_(True), 0, jax.random.key(2), horizon=h,
+                             eval_mode=True)
+        assert a.shape == (3, 2) and mean.shape == (3, TINY.horizon, 2)
+        assert np.abs(np.asarray(a)).max() <= 1.0 and np.all(np.asarray(mean)[:, h:] == 0)
+    assert tdmpc.planning_horizon(tdmpc.TDMPCConfig(), 0) == 1
+    assert tdmpc.planning_horizon(tdmpc.TDMPCConfig(), 25000) == 5
+    with pytest.raises(ValueError, match="num_elites"):
+        tdmpc.TDMPCConfig(num_samples=16, num_elites=64)
+
+
+def test_tdmpc_learns_pointmass(tmp_path):
+    """Ground-truth reward, 2,400 agent steps: the planner beats random actions by far."""
+    cfg = load_config(SuperviseConfig, "tdmpc_tiny", [f"out_dir={tmp_path}"])
+    res = train_run(cfg, "pointmass", 0, tmp_path / "run")
+    env = make_task_env("pointmass")
+    told = tdmpc.TOLD(cfg.tdmpc, 6, 2)
+    rand = run_episodes(env, told, res.agent.params, jax.random.key(7), n_envs=16, length=cfg.episode_length,
+                        repeat=1, step=0, eval_mode=True, random_actions=True)
+    random_return = float(np.asarray(rand["reward"]).sum(1).mean())
+    final = res.evals[-1]
+    assert final["return"] > 2.5 * random_return, (final, random_return)
+    assert final["success_rate"] >= 75.0, final
+    assert (tmp_path / "run" / f"rollout_{cfg.train_steps}.gif").exists()
+    rows = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    assert len(rows) == cfg.rounds and np.isfinite(rows[-1]["value_loss"])
+
+
+class Killed(Exception):
+    pass
+
+
+def test_resume_after_kill_equals_uninterrupted_run(tmp_path):
+    over = ["train_steps=1000", "tdmpc.seed_steps=200", "eval_every=600", "ckpt_every=2", "eval_episodes=4"]
+    cfg = load_config(SuperviseConfig, "tdmpc_tiny", over)
+    full = train_run(cfg, "pointmass", 3, tmp_path / "full")
+
+    def kill_after_round(r):
+        if r == 2:  # round 3 done, newest checkpoint after round 2: round 3 must be redone
+            raise Killed
+
+    with pytest.raises(Killed):
+        train_run(cfg, "pointmass", 3, tmp_path / "cut", on_round=kill_after_round)
+    resumed_cfg = load_config(SuperviseConfig, "tdmpc_tiny", over + ["resume=true"])
+    resumed = train_run(resumed_cfg, "pointmass", 3, tmp_path / "cut")
+    assert resumed.start_round == 2
+    for a, b in zip(jax.tree.leaves((full.agent, full.replay)), jax.tree.leaves((resumed.agent, resumed.replay))):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    read = lambda d, f: [json.loads(x) for x in (tmp_path / d / f).read_text().splitlines()]
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "steps_per_s"} for r in rows]
+    assert strip(read("full", "metrics.jsonl")) == strip(read("cut", "metrics.jsonl"))
+    assert read("full", "eval.jsonl") == read("cut", "eval.jsonl")
+    with pytest.raises(Exception, match="resume=true"):
+        train_run(cfg, "pointmass", 3, tmp_path / "cut")
