@@ -122,7 +122,7 @@ def test_composed_pairs_follow_the_official_reward_code(mode):
     n, s, length, b = 4, 2, 9, 2
     small, large = _fake_score_model("small", 0.7, n), _fake_score_model("large", 1.3, n)
     small_text = jnp.full((1, 2, 3), 0.3)
-    large_cond = {"text": jnp.full((1, 5, 2), -0.2)}
+    large_cond = lambda m: {"text": jnp.full((m, 5, 2), -0.2)}
     comp = CompositionConfig(mode)
     model = composed_reward_model(comp, small, large, small_text=small_text, large_cond=large_cond)
     cfg = TadpoleConfig(n, s, alignment_scale=100.0, recon_scale=100.0, sparse_scale=0.0)

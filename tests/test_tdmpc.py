@@ -114,3 +114,37 @@ def test_resume_after_kill_equals_uninterrupted_run(tmp_path):
     assert read("full", "eval.jsonl") == read("cut", "eval.jsonl")
     with pytest.raises(Exception, match="resume=true"):
         train_run(cfg, "pointmass", 3, tmp_path / "cut")
+
+
+def test_tadpole_rewards_enter_the_replay_buffer(tmp_path):
+    """A TADPoLe run on the point mass with a fake ε model and a pooling frame encoder: the
+    buffer holds exactly the rewards of the recorded episodes' windows (not the env's reward)."""
+    from a2a_jax.diffusion.schedule import make_schedule
+    from a2a_jax.rewards.tadpole import RewardModel, episode_rewards
+    from a2a_jax.rl.supervise import RewardSource, _frame_fn
+
+    def encode(frames):  # (B, 16, 16, 3) uint8 -> (B, 4, 4, 4)
+        x = jnp.asarray(frames, jnp.float32) / 127.5 - 1.0
+        x = x.reshape(x.shape[0], 4, 4, 4, 4, 3).mean((2, 4))
+        return x @ jnp.array([[1.0, 0.0, 0.5, 0.0], [0.0, 1.0, 0.5, 0.0], [0.0, 0.0, 0.0, 1.0]])
+
+    def pair(x, t, cond):
+        return jnp.tanh(x + 0.5), jnp.tanh(0.5 * x)
+
+    model = RewardModel(pair, make_schedule(), True, lambda prev: {})
+    source = RewardSource(model, encode)
+    over = ["train_steps=200", "tdmpc.seed_steps=1000", "reward.source=tadpole", "reward.tadpole.context_window=4",
+            "reward.tadpole.stride=2", "eval_episodes=2", "gif_episodes=0"]
+    cfg = load_config(SuperviseConfig, "tdmpc_tiny", over)
+    res = train_run(cfg, "pointmass", 5, tmp_path / "tad", source)
+    env = make_task_env("pointmass")
+    told = tdmpc.TOLD(cfg.tdmpc, 6, 2)
+    key = jax.random.split(jax.random.key(5))[1]
+    k_ep, k_reward = jax.random.split(jax.random.fold_in(key, 0), 4)[:2]
+    ep = run_episodes(env, told, res.agent.params, k_ep, n_envs=4, length=50, repeat=1, step=0, eval_mode=False,
+                      random_actions=True, frame_fn=_frame_fn(env, source, cfg))
+    assert ep["latents"].shape == (4, 51, 4, 4, 4)
+    want = episode_rewards(model, cfg.reward.tadpole, ep["latents"], ep["success"], k_reward)
+    got = np.asarray(res.replay.reward[:200]).reshape(4, 50)
+    np.testing.assert_allclose(got, np.asarray(want), rtol=1e-6)
+    assert not np.allclose(got, np.asarray(ep["reward"]))

@@ -136,17 +136,20 @@ def _tile(tree: Any, m: int) -> Any:
 
 
 def composed_reward_model(cfg: CompositionConfig, small: ScoreModel | None, large: ScoreModel | None, *,
-                          small_text: jax.Array | None = None, large_cond: Any = None) -> RewardModel:
+                          small_text: jax.Array | None = None,
+                          large_cond: Callable[[int], Any] | None = None) -> RewardModel:
     """The reward's (ε(·|text), ε(·)) for an adaptation mode: the composition at guidance 1 and 0.
 
-    ``small_text`` (1, L, D): the in-domain prompt's text embedding; ``large_cond``: the large
-    model's cond for one video (batch 1), e.g. its prompt + negative prompt embeddings.
+    ``small_text`` (1, L, D): the in-domain prompt's text embedding; ``large_cond(m)``: the large
+    model's cond for a batch of m videos (e.g. ``ports.animatediff.animatediff_cond`` of the prompt).
     """
     small, large = _models_for(cfg, small, large)
     if small is not None and large is not None:
         _check_pair(small, large)
     if small is not None and small_text is None:
         raise ValueError(f"composition mode {cfg.mode!r} uses the in-domain model: pass small_text (1, L, D)")
+    if large is not None and large_cond is None:
+        raise ValueError(f"composition mode {cfg.mode!r} uses the large model: pass large_cond(batch) -> cond")
     cond_cfg = dataclasses.replace(cfg, guidance=1.0)
     uncond_cfg = dataclasses.replace(cfg, guidance=0.0)
 
@@ -160,7 +163,7 @@ def composed_reward_model(cfg: CompositionConfig, small: ScoreModel | None, larg
         if small is not None:
             cond["small"] = {"frame": prev, "text": _tile(small_text, prev.shape[0])}
         if large is not None:
-            cond["large"] = _tile(large_cond, prev.shape[0])
+            cond["large"] = large_cond(prev.shape[0])
         return cond
 
     jittable = all(m.jittable for m in (small, large) if m is not None)

@@ -66,7 +66,9 @@ class RewardConfig:
     tadpole: TadpoleConfig = TadpoleConfig()
     composition: CompositionConfig = CompositionConfig("vanilla")
     indomain_dir: str = ""  # `a2a train-indomain` run (modes indomain / pa / ipa)
-    large_dir: str = ""  # AnimateDiff / AnimateLCM folder (ports.animatediff; every mode but indomain)
+    indomain_text: str = ""  # .npz (prompts, text_emb) holding the in-domain prompt; "" = the run's cache
+    large: dict = dataclasses.field(default_factory=dict)  # ports.animatediff.AnimateDiffConfig fields
+    prompt: str = ""  # AnimateDiff prompt; "" = the prompt table's (configs/prompts.yaml)
     frames: FrameConfig = FrameConfig()
 
     def __post_init__(self):
@@ -342,13 +344,57 @@ def results_table(results: Sequence[dict]) -> str:
 # ----------------------------------------------------------------------------- reward model
 
 
+def prompt_task(task: str) -> str:
+    """Env task name -> prompt-table name (``metaworld-door-open`` -> ``door-open``, ``dmc-dog-walk`` -> ``dog-walk``)."""
+    return task.removeprefix("metaworld-").removeprefix("dmc-")
+
+
+def indomain_text_embedding(path: str, prompt: str) -> jax.Array:
+    """(1, L, D) text embedding of ``prompt`` from a latent-cache-format ``.npz`` (prompts, text_emb)."""
+    from a2a_jax.train.indomain import load_latent_cache
+
+    bank = load_latent_cache(path)
+    if prompt not in bank.prompts:
+        raise ValueError(f"prompt {prompt!r} has no text embedding in {path}; it has {sorted(set(bank.prompts))}")
+    return jnp.asarray(bank.text[bank.prompts.index(prompt)][None])
+
+
 def reward_source_from_config(cfg: RewardConfig, task: str) -> RewardSource:
-    """Loads the video model(s) of ``cfg.composition`` and the SD VAE encoder (ports.animatediff)."""
-    try:
-        from ports import animatediff
-    except ImportError as e:
-        raise ValueError(f"TADPoLe rewards need ports.animatediff (VAE encoder, AnimateDiff): {e}") from e
-    return animatediff.reward_source(cfg, task)
+    """Loads the model(s) of ``cfg.composition``: the in-domain run (``indomain_dir``; its prompt's
+    text embedding from ``indomain_text``, default the run's training cache) and AnimateDiff /
+    AnimateLCM (``large``: ports.animatediff.AnimateDiffConfig fields; ``num_frames`` = the context
+    window). The SD VAE of the large model encodes frames (posterior mean); in-domain-only runs
+    load it from ``large`` too (the in-domain model lives on SD latents)."""
+    from a2a_jax.composition import indomain_score_model
+    from a2a_jax.diffusion.schedule import schedule_from_config
+    from a2a_jax.prompts import prompts_for
+    from a2a_jax.rewards.tadpole import composed_reward_model
+    from a2a_jax.train.indomain import load_indomain
+    from ports import animatediff as ad_port
+
+    comp, n = cfg.composition, cfg.tadpole.context_window
+    prompts = prompts_for(prompt_task(task))
+    small = small_text = None
+    if comp.uses_small:
+        if not cfg.indomain_dir:
+            raise ValueError(f"composition mode {comp.mode!r} needs reward.indomain_dir (an a2a train-indomain run)")
+        model, params, icfg = load_indomain(cfg.indomain_dir)
+        small = indomain_score_model(model, params, schedule_from_config(icfg.schedule))
+        small_text = indomain_text_embedding(cfg.indomain_text or icfg.data.path, prompts.in_domain)
+    if not cfg.large.get("base"):
+        raise ValueError("TADPoLe rewards need reward.large.base (the SD 1.5 / AnimateDiff folder: its VAE encodes frames)")
+    ad = ad_port.load_animatediff(ad_port.AnimateDiffConfig(**{**cfg.large, "num_frames": n}))
+    large = ad_port.animatediff_score_model(ad) if comp.uses_large else None
+    prompt = cfg.prompt or prompts.animatediff
+    conds: dict[int, Any] = {}
+
+    def large_cond(m: int):
+        if m not in conds:
+            conds[m] = ad_port.animatediff_cond(ad, [prompt] * m)
+        return conds[m]
+
+    model = composed_reward_model(comp, small, large, small_text=small_text, large_cond=large_cond)
+    return RewardSource(model, lambda frames: ad_port.encode_frames(ad, np.asarray(frames)[:, None])[:, 0])
 
 
 def supervise(cfg: SuperviseConfig, source_for: Callable[[str], RewardSource | None] | None = None) -> list[dict]:
