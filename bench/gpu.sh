@@ -26,7 +26,7 @@ run_stage() {
            --physics "" "solver_iterations=4 ls_iterations=8 max_geom_pairs=24" --render-sizes 512 --render-frames 64 ;;
     dmc) stage dmc python3 bench/dmc_step.py --envs "${ENVS:-4096}" ;;
     indomain) stage indomain python3 bench/bench_indomain.py --paper --precision bfloat16 --steps 10 --sample-batches 1,16 ;;
-    animatediff) stage animatediff python3 bench/bench_animatediff.py ;;
+    animatediff) stage animatediff python3 bench/bench_animatediff.py ${AD_ARGS:-} ;;
     planning) stage planning python3 bench/bench_planning.py ;;
     tdmpc) stage tdmpc python3 bench/bench_tdmpc.py ;;
     fvd) stage fvd python3 bench/bench_fvd.py ;;

@@ -69,6 +69,7 @@ class AnimateDiffConfig:
     vae_chunk: int = 16  # frames per VAE call
     channels_last: bool = False
     compile_mode: str = ""  # "" (eager) or a torch.compile mode, e.g. "max-autotune"
+    cuda_graphs: bool = False  # replay the batched UNet call as a CUDA graph (one capture per shape)
 
 
 @dataclasses.dataclass(eq=False)
@@ -364,14 +365,58 @@ def unet_pair(ad: AnimateDiff, x: torch.Tensor, t: torch.Tensor, cond: dict) -> 
     return ad.unet(x2, t2, encoder_hidden_states=embeds, **extra).sample
 
 
+class CudaGraphed:
+    """``fn(*tensors) -> tensor`` replayed as a CUDA graph: the first call per input signature
+    (shapes, dtypes) warms up on a side stream and captures; later calls copy the inputs into the
+    captured buffers and replay. The returned tensor is the graph's output buffer, overwritten by
+    the next replay of that signature: consume (copy) it first."""
+
+    def __init__(self, fn):
+        self.fn, self.graphs = fn, {}
+
+    def __call__(self, *args: torch.Tensor) -> torch.Tensor:
+        key = tuple((tuple(a.shape), a.dtype) for a in args)
+        if key not in self.graphs:
+            static = [a.clone() for a in args]
+            side = torch.cuda.Stream()
+            side.wait_stream(torch.cuda.current_stream())
+            with torch.cuda.stream(side):
+                for _ in range(3):
+                    self.fn(*static)
+            torch.cuda.current_stream().wait_stream(side)
+            graph = torch.cuda.CUDAGraph()
+            with torch.cuda.graph(graph):
+                out = self.fn(*static)
+            self.graphs[key] = (graph, static, out)
+        graph, static, out = self.graphs[key]
+        for dst, src in zip(static, args):
+            dst.copy_(src)
+        graph.replay()
+        return out
+
+
+_COND_KEYS = ("embeds", "control", "control_mask")
+
+
 def animatediff_score_model(ad: AnimateDiff, name: str = "animatediff") -> ScoreModel:
-    """The frozen torch model as a ScoreModel (``jittable=False``); ``cond`` from ``animatediff_cond``."""
+    """The frozen torch model as a ScoreModel (``jittable=False``); ``cond`` from ``animatediff_cond``.
+
+    With ``cfg.cuda_graphs`` the batched UNet (+ SparseCtrl) call is replayed as a CUDA graph.
+    """
+
+    def call(x, t, *cond_values):
+        return unet_pair(ad, x, t, dict(zip(_COND_KEYS, cond_values)))
+
+    graphed = CudaGraphed(call) if ad.cfg.cuda_graphs else None
 
     @torch.no_grad()
     def pair_fn(x_t: jax.Array, t: jax.Array, cond: dict):
         x = jax_to_torch(x_t).to(ad.device).permute(0, 4, 1, 2, 3).to(ad.dtype)  # (B, 4, F, h, w)
         tt = jax_to_torch(t.astype(jax.numpy.int32)).to(ad.device)
-        eps = unet_pair(ad, x, tt, cond)
+        if graphed is not None:
+            eps = graphed(x, tt, *(cond[k] for k in _COND_KEYS if k in cond))
+        else:
+            eps = unet_pair(ad, x, tt, cond)
         eps = eps.permute(0, 2, 3, 4, 1).to(torch.float32, memory_format=torch.contiguous_format)
         eps_c, eps_u = eps.chunk(2)
         return torch_to_jax(eps_c), torch_to_jax(eps_u)
