@@ -19,6 +19,8 @@ VERBS: dict[str, tuple[str, str]] = {
     "train-idm": ("a2a_jax.planning.train_idm:cli_train_idm", "train / resume the inverse dynamics model (frame pair -> action)"),
     "eval-plan": ("a2a_jax.eval.plan:cli_eval_plan", "closed-loop visual planning success table: methods x tasks x seeds"),
     "quickstart": ("a2a_jax.quickstart:cli_quickstart", "the visual-planning pipeline end to end on a tiny default (CPU)"),
+    "supervise": ("a2a_jax.rl.supervise:cli_supervise", "train / resume / evaluate TD-MPC with ground-truth or Video-TADPoLe rewards"),
+    "discriminate": ("a2a_jax.rewards.discriminate:cli_discriminate", "offline TADPoLe grid: expert vs poor video margin per setting"),
 }
 
 
