@@ -53,7 +53,8 @@ METHOD_NAMES = {"ground_truth": "Ground-Truth Reward", "vanilla": "Vanilla Anima
 
 @dataclasses.dataclass(frozen=True)
 class FrameConfig:
-    """Frames the video model scores (official: 512² renders, corner2 moved, for MetaWorld)."""
+    """Frames the video model scores (official: 512² renders, corner2 moved, for MetaWorld).
+    ``camera=""``: the env's default view and size (DMC: camera 0, 480 px humanoid / 512 px dog)."""
 
     height: int = 512
     width: int = 512
@@ -207,11 +208,17 @@ def _jsonl_append(path: pathlib.Path, row: dict) -> None:
 def _frame_fn(env, source: RewardSource | None, cfg: SuperviseConfig):
     if source is None:
         return None
+    render_cfg = frame_render_config(cfg.reward.frames)
+    return lambda state: source.encode(env.render(state, render_cfg))
+
+
+def frame_render_config(f: FrameConfig):
+    """ports.render.RenderConfig of the scored frames; None (the env's own view) when ``camera`` is ""."""
+    if not f.camera:
+        return None
     from ports.render import RenderConfig
 
-    f = cfg.reward.frames
-    render_cfg = RenderConfig(height=f.height, width=f.width, camera=f.camera)
-    return lambda state: source.encode(env.render(state, render_cfg))
+    return RenderConfig(height=f.height, width=f.width, camera=f.camera)
 
 
 def train_run(cfg: SuperviseConfig, task: str, seed: int, run_dir: pathlib.Path, source: RewardSource | None = None,
@@ -414,6 +421,6 @@ def supervise(cfg: SuperviseConfig, source_for: Callable[[str], RewardSource | N
 
 
 def cli_supervise(overrides: Sequence[str]) -> int:
-    """``a2a supervise [config=NAME_OR_PATH] [key=value ...]`` (default config: supervise_metaworld)."""
-    supervise(load_cli_config(SuperviseConfig, "supervise_metaworld", overrides))
+    """``a2a supervise [config=NAME_OR_PATH] [key=value ...]`` (default config: tdmpc_metaworld)."""
+    supervise(load_cli_config(SuperviseConfig, "tdmpc_metaworld", overrides))
     return 0

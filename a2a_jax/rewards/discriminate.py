@@ -1,0 +1,155 @@
+"""Policy discrimination (paper appendix): an offline grid search over Video-TADPoLe's context
+window, stride and noise level, ranking an expert video above a poor one by the mean per-step
+TADPoLe reward of the adapted video model. ``a2a discriminate [config=NAME] [key=value ...]``.
+
+Margin of a setting = mean reward of the expert video − mean reward of the poor video (per step,
+success bonus off: it would leak the ground truth), averaged over ``repeats`` draws of the source
+noise at exactly that noise level. A setting ranks correctly when its margin is positive.
+
+Videos: ``videos=PATH.npz`` with uint8 ``expert`` and ``poor`` arrays (T, H, W, 3) (any domain), or
+(MetaWorld, ``videos=""``) MJX rollouts of the task's scripted expert and of a jittery
+non-task policy, rendered as the supervision run renders frames.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from a2a_jax.config import load_cli_config
+from a2a_jax.report import markdown_table
+from a2a_jax.rewards.tadpole import RewardModel, TadpoleConfig, episode_noise, tadpole_rewards, window_ends
+from a2a_jax.rl.supervise import RewardConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class DiscriminateConfig:
+    task: str = "door-open"
+    reward: RewardConfig = RewardConfig(source="tadpole")
+    context_windows: tuple[int, ...] = (4, 8)
+    strides: tuple[int, ...] = (1, 2, 4)
+    noise_levels: tuple[int, ...] = (300, 400, 500, 600, 700, 800)
+    repeats: int = 4
+    videos: str = ""  # .npz with uint8 "expert" and "poor" (T, H, W, 3); "" = MetaWorld MJX rollouts
+    video_steps: int = 100  # env steps of the rollouts
+    seed: int = 0
+    out: str = "outputs/discriminate.md"
+
+
+@dataclasses.dataclass(frozen=True)
+class Setting:
+    context_window: int
+    stride: int
+    noise_level: int
+
+
+def mean_reward(model: RewardModel, cfg: TadpoleConfig, latents: jax.Array, key: jax.Array, repeats: int) -> float:
+    """Mean per-step reward of one video's latents (T, h, w, 4) at exactly ``cfg.noise_level``."""
+    length = latents.shape[0] - 1
+    n_windows = len(window_ends(length, cfg.context_window, cfg.stride))
+    total = 0.0
+    for r in range(repeats):
+        _, noise = episode_noise(cfg, jax.random.fold_in(key, r), 1, n_windows, latents.shape[1:])
+        t = jnp.full((1,), cfg.noise_level, jnp.int32)
+        rewards = tadpole_rewards(model, cfg, latents[None], jnp.zeros((1, length)), t, noise)
+        total += float(jnp.mean(rewards))
+    return total / repeats
+
+
+def discrimination_grid(model: RewardModel, base: TadpoleConfig, expert: jax.Array, poor: jax.Array,
+                        settings: Sequence[Setting], key: jax.Array, repeats: int = 4) -> list[dict]:
+    """One row per setting: expert and poor mean rewards and their margin. Settings the model
+    cannot score (a window size other than the in-domain model's frame count, or longer than a
+    video) are left out."""
+    rows = []
+    for i, s in enumerate(settings):
+        if (model.frames is not None and s.context_window != model.frames) or \
+                s.context_window - 1 > min(expert.shape[0], poor.shape[0]) - 1:
+            continue
+        cfg = dataclasses.replace(base, context_window=s.context_window, stride=s.stride, noise_level=s.noise_level,
+                                  noise_range=1, sparse_scale=0.0)
+        k = jax.random.fold_in(key, i)  # the same noise draws for both videos
+        e, p = mean_reward(model, cfg, expert, k, repeats), mean_reward(model, cfg, poor, k, repeats)
+        rows.append({**dataclasses.asdict(s), "expert": e, "poor": p, "margin": e - p})
+    if not rows:
+        raise ValueError(f"no setting of the grid can be scored (model frames {model.frames}, videos of "
+                         f"{expert.shape[0]} and {poor.shape[0]} frames)")
+    return rows
+
+
+def grid_table(rows: Sequence[dict]) -> str:
+    """Markdown table, best margin first."""
+    header = ["context", "stride", "noise level", "expert reward", "poor reward", "margin", "expert ranked first"]
+    body = [[str(r["context_window"]), str(r["stride"]), str(r["noise_level"]), f"{r['expert']:.3f}",
+             f"{r['poor']:.3f}", f"{r['margin']:+.3f}", "yes" if r["margin"] > 0 else "no"]
+            for r in sorted(rows, key=lambda r: -r["margin"])]
+    return markdown_table([header] + body)
+
+
+def rollout_videos(cfg: DiscriminateConfig) -> tuple[np.ndarray, np.ndarray]:
+    """MetaWorld: (expert, poor) uint8 (T+1, H, W, 3) from MJX rollouts of one init."""
+    from a2a_jax.envs.demo import render_trace
+    from a2a_jax.envs.metaworld.env import make_env
+    from a2a_jax.envs.metaworld.rollout import expert_policy, rollout
+    from a2a_jax.rl.envs import domain_of
+    from a2a_jax.rl.supervise import frame_render_config
+
+    if domain_of(cfg.task) != "metaworld":
+        raise ValueError(f"task {cfg.task!r}: rollout videos exist for MetaWorld only; pass videos=PATH.npz")
+    task = cfg.task.removeprefix("metaworld-")
+    env = make_env(task)
+    state0 = env.reset(jax.random.key(cfg.seed), 1)
+    render = frame_render_config(cfg.reward.frames)
+    videos = []
+    for policy in (expert_policy(task), jittery_policy):
+        _, trace = rollout(env, policy, state0, cfg.video_steps)
+        videos.append(render_trace(env, state0, trace, render)[:, 0])
+    return videos[0], videos[1]
+
+
+def jittery_policy(state) -> jax.Array:
+    """A poor, non-task policy: deterministic sinusoidal jitter (B, 4) of every action dim."""
+    t = state.steps.astype(jnp.float32)[:, None]
+    return jnp.sin(t * jnp.array([1.3, 2.1, 0.7, 3.3]) + jnp.array([0.0, 1.0, 2.0, 3.0]))
+
+
+def load_videos(path: str) -> tuple[np.ndarray, np.ndarray]:
+    with np.load(path) as f:
+        missing = {"expert", "poor"} - set(f.files)
+        if missing:
+            raise ValueError(f"{path} lacks {sorted(missing)} (has {f.files})")
+        expert, poor = f["expert"], f["poor"]
+    for name, v in (("expert", expert), ("poor", poor)):
+        if v.dtype != np.uint8 or v.ndim != 4 or v.shape[-1] != 3:
+            raise ValueError(f"{path}: {name} must be uint8 (T, H, W, 3), got {v.dtype} {v.shape}")
+    return expert, poor
+
+
+def discriminate(cfg: DiscriminateConfig, source=None) -> list[dict]:
+    """Loads the model (``cfg.reward``, any adaptation mode), the videos, runs the grid, writes the table."""
+    from a2a_jax.rl.supervise import reward_source_from_config
+
+    source = source or reward_source_from_config(cfg.reward, cfg.task)
+    expert, poor = load_videos(cfg.videos) if cfg.videos else rollout_videos(cfg)
+    encode = lambda video: jnp.concatenate([source.encode(video[i:i + 16]) for i in range(0, len(video), 16)])
+    settings = [Setting(c, s, n) for c in cfg.context_windows for s in cfg.strides for n in cfg.noise_levels]
+    rows = discrimination_grid(source.model, cfg.reward.tadpole, encode(expert), encode(poor), settings,
+                               jax.random.key(cfg.seed), cfg.repeats)
+    table = grid_table(rows)
+    out = pathlib.Path(cfg.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(f"# Policy discrimination: {cfg.task}, {cfg.reward.composition.mode}\n\n{table}\n")
+    print(table)
+    print(f"[discriminate] {sum(r['margin'] > 0 for r in rows)}/{len(rows)} settings rank the expert first; table: {out}")
+    return rows
+
+
+def cli_discriminate(overrides: Sequence[str]) -> int:
+    """``a2a discriminate [config=NAME_OR_PATH] [key=value ...]`` (default config: discriminate)."""
+    discriminate(load_cli_config(DiscriminateConfig, "discriminate", overrides))
+    return 0
