@@ -126,7 +126,7 @@ def test_missing_or_incomplete_folders_say_what_is_missing(tiny, tmp_path):
         load_animatediff(_cfg(paths, motion_adapter=str(tmp_path / "nope")))
     with pytest.raises(FileNotFoundError, match="without motion modules; give motion_adapter"):
         load_animatediff(_cfg(paths, motion_adapter=""))
-    with pytest.raises(FileNotFoundError, match="variant.*|missing: unet/diffusion_pytorch_model.fp16"):
+    with pytest.raises(FileNotFoundError, match=r"missing: unet/diffusion_pytorch_model\.fp16\.safetensors"):
         load_animatediff(_cfg(paths, variant="fp16"))
     with pytest.raises(FileNotFoundError, match="LCM LoRA weights .*missing.safetensors"):
         load_animatediff(_cfg(paths, lcm_lora=str(tmp_path / "missing.safetensors")))
