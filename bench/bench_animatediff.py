@@ -209,6 +209,7 @@ def main() -> None:
           f"jax {jax.__version__} {jax.devices()[0].platform}, torch {torch.__version__}; "
           f"AnimateDiff UNet {n_params / 1e6:.2f}M params", flush=True)
 
+    smalls = {latent: make_indomain(args.tiny, latent, 3 if args.tiny else 8) for latent in latents}
     rows = [["latent", "dtype", "variant", "batch", "step ms", "frames/s", "unet ms", "indomain ms", "dlpack %",
              "TFLOP/s", "% matmul"]]
     for dtype_name in (args.dtypes or ("float32" if args.tiny else "bfloat16,float16")).split(","):
@@ -219,7 +220,7 @@ def main() -> None:
         if args.channels_last:
             unet = unet.to(memory_format=torch.channels_last)
         for latent in latents:
-            small, small_text_dim, n_small = make_indomain(args.tiny, latent, 8 if not args.tiny else 3)
+            small, small_text_dim, n_small = smalls[latent]
             frames = small.num_frames + 1
             ad1 = AnimateDiff(cfg=AnimateDiffConfig(num_frames=frames, latent_size=latent), tokenizer=None,
                               text_encoder=None, vae=None, unet=unet, scheduler=None, controlnet=None, pipeline=None,
