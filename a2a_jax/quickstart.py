@@ -36,7 +36,7 @@ from ports.render import RenderConfig
 class QuickstartConfig:
     tasks: tuple[str, ...] = ("drawer-open", "drawer-close")
     expert_episodes: int = 4  # per task (and as many suboptimal ones, p_expert 0.3)
-    demo_steps: int = 60
+    demo_steps: int = 100
     render: RenderConfig = RenderConfig(height=64, width=64, fast=True)
     indomain_steps: int = 300
     indomain_clips: int = 64
@@ -95,7 +95,7 @@ def run_quickstart(cfg: QuickstartConfig) -> dict:
         cache = out / "latents.npz"
         clips = latent_cache_from_demos(str(demos), animatediff_codec(ad), frames=ind.model.frames,
                                         clips=cfg.indomain_clips, text_len=ind.data.synthetic_text_len,
-                                        text_dim=ind.model.text_dim, seed=0)
+                                        text_dim=ind.model.text_dim, seed=0, success_only=False)
         save_latent_cache(cache, clips)
         ind = dataclasses.replace(ind, model=dataclasses.replace(ind.model, latent_size=ad.cfg.latent_size),
                                   data=dataclasses.replace(ind.data, path=str(cache)), steps=cfg.indomain_steps,

@@ -3,7 +3,7 @@
 # inverse dynamics -> closed-loop planning with inverse probabilistic adaptation -> table + GIFs.
 tasks: [drawer-open, drawer-close]
 expert_episodes: 4        # per task, plus as many suboptimal (30% expert) episodes
-demo_steps: 60
+demo_steps: 100         # drawer-open experts succeed after ~90 steps
 render:
   height: 64
   width: 64

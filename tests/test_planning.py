@@ -186,3 +186,110 @@ def test_vc1_encoder_needs_a_local_folder_and_loads_timm_weights(tmp_path):
     wrong = ViTConfig(image_size=32, patch=8, width=32, depth=2, heads=4, mlp_ratio=2.0)
     with pytest.raises(ValueError, match="fc1"):
         load_frozen_encoder(IDMConfig(encoder="vc1", vit=wrong, vc1_path=str(folder)))
+
+
+# --------------------------------------------------------------------------- planner wiring
+
+
+def _tiny_indomain_plan_model(seed, latent=8):
+    from a2a_jax.composition import indomain_score_model
+    from a2a_jax.diffusion.schedule import make_schedule
+    from a2a_jax.models import IndomainUNet, init_params
+    from a2a_jax.planning.planner import PlanModel
+    from a2a_jax.train.indomain import IndomainTrainConfig
+
+    mcfg = dataclasses.replace(load_config(IndomainTrainConfig, "indomain_tiny").model, latent_size=latent)
+    model = IndomainUNet(mcfg)
+    params = init_params(model, jax.random.key(seed), text_len=4)
+    text = jax.random.normal(jax.random.key(seed + 10), (2, 4, mcfg.text_dim))
+    return PlanModel(indomain_score_model(model, params, make_schedule()),
+                     lambda latent, tasks: {"frame": latent, "text": text[: len(tasks)]})
+
+
+def test_video_planner_conditions_each_env_on_its_own_frame():
+    """The batched IPA plan equals the composed DDIM sample computed by hand from each env's
+    encoded frame, and swapping the envs' frames swaps their plans."""
+    from a2a_jax.composition import CompositionConfig, composed_eps_fn
+    from a2a_jax.diffusion.sampling import SamplerConfig, ddim_sample
+    from a2a_jax.planning.codec import standin_codec
+    from a2a_jax.planning.planner import VideoPlanner
+
+    small, large = _tiny_indomain_plan_model(0), _tiny_indomain_plan_model(1)
+    codec, comp = standin_codec(), CompositionConfig("ipa")
+    planner = VideoPlanner(comp, small, large, codec, SamplerConfig(num_steps=3, guidance=None), ["reach", "reach"])
+    frames = np.random.default_rng(0).integers(0, 256, (2, 64, 64, 3), dtype=np.uint8)
+    key = jax.random.key(3)
+    plan = planner.plan(None, frames, key)
+    assert plan.shape == (2, 3, 64, 64, 3) and plan.dtype == np.uint8
+    latent = codec.encode(jnp.asarray(frames)[:, None])[:, 0]
+    eps_fn, _ = composed_eps_fn(comp, small.score, large.score)
+    x_T = jax.random.normal(key, (2, 3, 8, 8, 4))
+    cond = {"small": small.cond(latent, ["reach"] * 2), "large": large.cond(latent, ["reach"] * 2)}
+    want = np.asarray(codec.decode(ddim_sample(eps_fn, small.score.schedule, x_T, cond, num_steps=3)))
+    assert np.abs(plan.astype(int) - want.astype(int)).max() <= 1
+    swapped = VideoPlanner(comp, small, large, codec, SamplerConfig(num_steps=3, guidance=None), ["reach"] * 2)
+    other = swapped.plan(None, frames[::-1].copy(), key)
+    assert np.abs(other.astype(int) - plan.astype(int)).mean() > 1.0  # the frame matters
+    with pytest.raises(ValueError, match="latents"):
+        planner.plan(None, frames[:, :32, :32], key)
+    with pytest.raises(ValueError, match="guidance"):
+        VideoPlanner(comp, small, large, codec, SamplerConfig(num_steps=3), ["reach"] * 2)
+
+
+def test_standin_codec_round_trip_is_the_block_mean():
+    from a2a_jax.planning.codec import standin_codec
+
+    codec = standin_codec()
+    frames = np.random.default_rng(1).integers(0, 256, (1, 2, 16, 16, 3), dtype=np.uint8)
+    z = codec.encode(jnp.asarray(frames))
+    assert z.shape == (1, 2, 2, 2, 4)
+    rgb = np.asarray(z) @ np.asarray(__import__("a2a_jax.train.indomain", fromlist=["LATENT_RGB"]).LATENT_RGB)
+    block = frames.reshape(1, 2, 2, 8, 2, 8, 3).mean((3, 5)) / 127.5 - 1.0
+    np.testing.assert_allclose(rgb, block, atol=1e-5)
+    with pytest.raises(ValueError, match="uint8"):
+        codec.encode(jnp.zeros((1, 2, 16, 16, 3)))
+
+
+# ---------------------------------------------------------------- closed loop, oracle planner
+
+
+@pytest.mark.slow
+def test_oracle_planner_with_trained_idm_solves_drawer_open(tmp_path_factory):
+    """The closed loop with the expert's next frame as the plan and an IDM trained on 6 expert +
+    6 suboptimal drawer-open demos (64 px, 40 epochs): at least 3 of 4 fresh inits succeed
+    within 150 steps, through `a2a eval-plan`'s runner (table, results, GIF). An untrained IDM
+    solves none. ~10 min on a 2-core CPU (MJX compile, IDM training), hence slow."""
+    from a2a_jax.data.collect import CollectConfig, PolicySpec, collect
+    from a2a_jax.eval.plan import EvalPlanConfig, PlanMethod, evaluate
+    from ports.render import RenderConfig
+
+    root = tmp_path_factory.mktemp("oracle")
+    render = RenderConfig(height=64, width=64, fast=True)
+    collect(CollectConfig(out=str(root / "demos"), tasks=("drawer-open",), batch_size=2, max_steps=120,
+                          render=render, policies=(PolicySpec("expert", 1.0, 6), PolicySpec("suboptimal", 0.3, 6))),
+            log=lambda s: None)
+    cfg = load_config(IDMTrainConfig, "idm_tiny", [f"data.path={root / 'demos'}", f"out_dir={root / 'idm'}",
+                                                    "epochs=40", "log_every=1000"])
+    result = train_idm(cfg)
+    assert np.mean(result.losses[-20:]) < 0.25 * np.mean(result.losses[:20])
+    ev = EvalPlanConfig(methods=(PlanMethod("oracle", "oracle"),), tasks=("drawer-open",), seeds=(100, 101),
+                        rollouts=2, max_steps=150, idm=str(root / "idm"), codec="standin", render=render,
+                        out_dir=str(root / "eval"))
+    table = evaluate(ev, log=lambda s: None)
+    cell = table["cells"]["oracle"]["drawer-open"]
+    assert cell["successes"] >= 3, cell
+    assert (root / "eval" / "gifs" / "oracle" / "drawer-open.gif").stat().st_size > 0
+    untrained = dataclasses.replace(cfg, epochs=0, out_dir=str(root / "idm0"))
+    (root / "idm0").mkdir()
+    from a2a_jax.planning.train_idm import checkpoint_manager, initial_state
+    import orbax.checkpoint as ocp
+    import yaml
+    from a2a_jax.config import to_dict
+
+    (root / "idm0" / "config.yaml").write_text(yaml.safe_dump(to_dict(untrained), sort_keys=False))
+    mgr = checkpoint_manager(root / "idm0")
+    mgr.save(0, args=ocp.args.StandardSave(initial_state(untrained, InverseDynamics(untrained.model), (64, 64))))
+    mgr.wait_until_finished()
+    mgr.close()
+    none = evaluate(dataclasses.replace(ev, idm=str(root / "idm0"), out_dir=str(root / "eval0")), log=lambda s: None)
+    assert none["cells"]["oracle"]["drawer-open"]["successes"] == 0
