@@ -22,3 +22,5 @@ dmc:
   tasks:
     dog-walk:        {in_domain: "a dog walking", animatediff: "a dog walking", identifier: "a [D] dog", seen: true, eval: true}
     humanoid-walk:   {in_domain: "a humanoid walking", animatediff: "an action figure walking", identifier: "a [D] action figure", seen: true, eval: true}
+    # novel behaviour named in the paper (Fig. "a dog jumping"): no ground-truth reward, dog env
+    dog-jumping:     {in_domain: "a dog jumping", animatediff: "a dog jumping", identifier: "a [D] dog", seen: false, eval: false}

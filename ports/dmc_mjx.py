@@ -8,18 +8,20 @@ Euler integrator with implicit damping, every visual geom and camera. The contro
 
 What changes, all on the collision side (and solver budget):
 
-* humanoid: body pairs inside one limb (thigh-foot, upper-arm-hand, torso-pelvis, ...) are
-  excluded; pairs between limbs, the trunk and the floor stay. Touch/force/torque/IMU
+* humanoid: every suite pair stays (161; excluding even the rare intra-limb ones, e.g.
+  thigh-foot in a deep knee bend, measurably changed rollouts). Touch/force/torque/IMU
   sensors, which neither its observation nor its reward reads, are dropped (MJX evaluates
   every sensor each step). MJX's per-group caps (mujoco_playground's idiom for HumanoidWalk)
-  bound the candidate self pairs and the contact slots.
+  bound the candidate pairs evaluated and the contact slots.
 * dog: the 42 teeth ellipsoids stop colliding (they only matter for biting the ball, and MJX
-  has no ellipsoid-box test); the two other ellipsoids (torso, skull) become capsules along
-  their longest semi-axis (radius: geometric mean of the two others); self pairs are kept
-  only between the distal segments of different legs (left-right, fore-hind on one side), so
-  paws cannot pass through each other; every other body part keeps its floor contact. MJX
-  ignores ``noslip_iterations``, so the converted model sets it to 0 (CPU runs of the
-  converted model then match MJX's physics).
+  has no ellipsoid-box test); the two other ellipsoids (torso, skull) and the boxes of head,
+  jaw and shoulder blades become capsules along their longest semi-axis (radius: geometric
+  mean of the two others), which removes MJX's general convex (GJK/EPA) collision code and
+  its compile time; the paw boxes (hand_L/R) stay boxes but touch only the floor. Self pairs
+  are kept between different body parts (four legs, tail, neck+head, trunk), except tail-neck
+  and diagonal legs; within a part (tail segments, spine) none. MJX ignores
+  ``noslip_iterations``, so the converted model sets it to 0 (CPU runs of the converted model
+  then match MJX's physics).
 * solver iterations / line-search iterations are set to MJX-suited values.
 
 :func:`divergence` measures what the changes do to the dynamics: CPU MuJoCo rolls the original
@@ -36,15 +38,13 @@ import mujoco
 import numpy as np
 
 DOMAINS = ("humanoid", "dog")
-_ELLIPSOID, _CAPSULE, _SPHERE = (mujoco.mjtGeom.mjGEOM_ELLIPSOID, mujoco.mjtGeom.mjGEOM_CAPSULE,
-                                 mujoco.mjtGeom.mjGEOM_SPHERE)
+_ELLIPSOID, _CAPSULE, _BOX = (mujoco.mjtGeom.mjGEOM_ELLIPSOID, mujoco.mjtGeom.mjGEOM_CAPSULE,
+                              mujoco.mjtGeom.mjGEOM_BOX)
 
-# Bodies rooting each part's subtree; every other body is the trunk. Self pairs are kept only
-# between different parts (dog: not tail-neck, not diagonal legs).
-_PARTS = {
-    "humanoid": ("left_thigh", "right_thigh", "left_upper_arm", "right_upper_arm"),
-    "dog": ("upper_leg_L", "upper_leg_R", "scapula_L", "scapula_R", "Ca_1", "C_7"),
-}
+# dog: bodies rooting each part's subtree (every other body is the trunk). Self pairs are kept
+# only between different parts, not tail-neck, not diagonal legs.
+_DOG_PARTS = ("upper_leg_L", "upper_leg_R", "scapula_L", "scapula_R", "Ca_1", "C_7")
+_DOG_FLOOR_ONLY = ("hand_L", "hand_R")  # paw boxes: floor contact only
 _DOG_APART = {frozenset(p) for p in (("Ca_1", "C_7"), ("upper_leg_L", "scapula_R"), ("upper_leg_R", "scapula_L"))}
 # humanoid: the sensors its observation reads.
 _HUMANOID_SENSORS = ("torso_subtreelinvel",)
@@ -52,8 +52,8 @@ _HUMANOID_SENSORS = ("torso_subtreelinvel",)
 
 @dataclasses.dataclass(frozen=True)
 class ConvertOptions:
-    solver_iterations: int = 4
-    ls_iterations: int = 8
+    solver_iterations: int = 10  # Newton; 4 leaves humanoid impacts unconverged (measured)
+    ls_iterations: int = 10
     # MJX caps (ignored by CPU MuJoCo): per collision-function group keep the max_geom_pairs
     # nearest candidate pairs (planes exempt), per condim the max_contact_points deepest
     # contacts; -1 keeps all.
@@ -98,9 +98,9 @@ def suite_timing(domain: str) -> SuiteTiming:
                        int(round(module._DEFAULT_TIME_LIMIT / module._CONTROL_TIMESTEP)))
 
 
-def _part_of(model: mujoco.MjModel, domain: str) -> list[str]:
-    """Per body: the part root it hangs under, or "trunk" (world: "world")."""
-    roots = {model.body(name).id: name for name in _PARTS[domain]}
+def _part_of(model: mujoco.MjModel) -> list[str]:
+    """Per dog body: the part root it hangs under, or "trunk" (world: "world")."""
+    roots = {model.body(name).id: name for name in _DOG_PARTS}
     out = []
     for b in range(model.nbody):
         walk = b
@@ -110,14 +110,17 @@ def _part_of(model: mujoco.MjModel, domain: str) -> list[str]:
     return out
 
 
-def _keep_body_pair(domain: str, parts: tuple[str, str]) -> bool:
+def _keep_dog_pair(names: tuple[str, str], parts: tuple[str, str]) -> bool:
     if "world" in parts:
         return True
+    if set(names) & set(_DOG_FLOOR_ONLY):
+        return False
     return parts[0] != parts[1] and frozenset(parts) not in _DOG_APART
 
 
-def _capsule_of_ellipsoid(size, quat) -> tuple[list[float], np.ndarray]:
-    """Capsule ``[radius, half_length, 0]`` and orientation along the ellipsoid's longest axis."""
+def _capsule_of(size, quat) -> tuple[list[float], np.ndarray]:
+    """Capsule ``[radius, half_length, 0]`` and orientation along the longest semi-axis of an
+    ellipsoid or box of half sizes ``size``."""
     axis = int(np.argmax(size))
     others = [size[i] for i in range(3) if i != axis]
     radius = float(np.sqrt(others[0] * others[1]))
@@ -136,34 +139,34 @@ def convert(domain: str, options: ConvertOptions = ConvertOptions()) -> tuple[mu
     original = mujoco.MjModel.from_xml_string(xml, assets)
     spec = mujoco.MjSpec.from_string(xml, include={k: v for k, v in assets.items() if k.endswith(".xml")},
                                      assets={k: v for k, v in assets.items() if not k.endswith(".xml")})
-    report: dict = {"ellipsoid->capsule": [], "collision off": [], "sensors dropped": [], "excluded body pairs": 0}
+    report: dict = {"ellipsoid->capsule": [], "box->capsule": [], "collision off": [], "sensors dropped": [], "excluded body pairs": 0}
     for g, geom in enumerate(spec.geoms):
         if not (original.geom_contype[g] or original.geom_conaffinity[g]):
             continue
         name = original.geom(g).name or f"geom{g}"
-        if original.geom_type[g] != _ELLIPSOID:
-            continue
-        if original.geom_condim[g] == 6:  # dog teeth
+        gtype, body = original.geom_type[g], original.body(original.geom_bodyid[g]).name
+        if gtype == _ELLIPSOID and original.geom_condim[g] == 6:  # dog teeth
             geom.contype, geom.conaffinity = 0, 0
             report["collision off"].append(name)
             continue
-        size, quat = _capsule_of_ellipsoid(original.geom_size[g], original.geom_quat[g])
+        if not (gtype == _ELLIPSOID or gtype == _BOX and body not in _DOG_FLOOR_ONLY):
+            continue
+        size, quat = _capsule_of(original.geom_size[g], original.geom_quat[g])
         geom.type, geom.size, geom.fromto = _CAPSULE, size, np.full(6, np.nan)
         geom.pos, geom.quat = original.geom_pos[g], quat
         geom.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT
-        report["ellipsoid->capsule"].append(name)
+        report[f"{'ellipsoid' if gtype == _ELLIPSOID else 'box'}->capsule"].append(name)
 
-    parts = _part_of(original, domain)
-    names = [original.body(b).name for b in range(original.nbody)]
-    colliding = {int(original.geom_bodyid[g]) for g in range(original.ngeom)
-                 if original.geom_contype[g] or original.geom_conaffinity[g]}
-    for b1 in sorted(colliding):
-        for b2 in sorted(colliding):
-            if b2 <= b1:
-                continue
-            if not _keep_body_pair(domain, (parts[b1], parts[b2])):
-                spec.add_exclude(bodyname1=names[b1], bodyname2=names[b2])
-                report["excluded body pairs"] += 1
+    if domain == "dog":
+        parts = _part_of(original)
+        names = [original.body(b).name for b in range(original.nbody)]
+        colliding = sorted({int(original.geom_bodyid[g]) for g in range(original.ngeom)
+                            if original.geom_contype[g] or original.geom_conaffinity[g]})
+        for i, b1 in enumerate(colliding):
+            for b2 in colliding[i + 1:]:
+                if not _keep_dog_pair((names[b1], names[b2]), (parts[b1], parts[b2])):
+                    spec.add_exclude(bodyname1=names[b1], bodyname2=names[b2])
+                    report["excluded body pairs"] += 1
     if domain == "humanoid":
         for sensor in list(spec.sensors):
             if sensor.name not in _HUMANOID_SENSORS:
@@ -206,15 +209,17 @@ def converted(domain: str, options: ConvertOptions = ConvertOptions()) -> tuple[
 
 
 def divergence(domain: str, model: mujoco.MjModel, qpos0: np.ndarray, qvel0: np.ndarray, act0: np.ndarray,
-               actions: np.ndarray, n_sub_steps: int, reference: mujoco.MjModel | None = None) -> dict:
+               actions: np.ndarray, n_sub_steps: int, reference: mujoco.MjModel | None = None,
+               qvel_offset: np.ndarray | None = None) -> dict:
     """CPU MuJoCo: rolls ``reference`` (default: the original suite model) and ``model`` from the
-    same state under the same control actions (T, nu); returns per control step the max |Δqpos|
+    same state (``model``'s velocities plus ``qvel_offset``, if given: a perturbation baseline)
+    under the same control actions (T, nu); returns per control step the max |Δqpos|
     over joints (``qpos_err`` (T,), root quaternion included) and the root position distance
     (``root_dist`` (T,), metres)."""
     reference = reference or original_model(domain)
     datas = [mujoco.MjData(m) for m in (reference, model)]
-    for m, d in zip((reference, model), datas):
-        d.qpos[:], d.qvel[:] = qpos0, qvel0
+    for m, d, offset in zip((reference, model), datas, (None, qvel_offset)):
+        d.qpos[:], d.qvel[:] = qpos0, qvel0 if offset is None else qvel0 + offset
         if m.na:
             d.act[:] = act0
         mujoco.mj_forward(m, d)

@@ -10,15 +10,20 @@ def cli_tasks(overrides: list[str]) -> int:
         from a2a_jax.config import ConfigError
 
         raise ConfigError(f"`a2a tasks` takes no options, got {overrides}")
+    from a2a_jax.envs.dmc import TASKS as DMC_TASKS
     from a2a_jax.envs.metaworld.tasks import task_names
 
     ported = set(task_names())
     rows = [("task", "domain", "seen", "eval", "in-domain prompt", "AnimateDiff prompt", "DreamBooth")]
     for p in prompt_table().values():
-        status = "" if p.domain != "metaworld" or p.task in ported else " (not ported)"
+        if p.domain == "metaworld":
+            status = "" if p.task in ported else " (not ported)"
+        else:  # DMC rows name a behaviour; the env is dmc-<task>, or the domain's walk env (no reward)
+            status = f" (env dmc-{p.task})" if f"dmc-{p.task}" in DMC_TASKS else f" (novel: dmc-{p.task.split('-')[0]}-walk env, no reward)"
         rows.append((p.task + status, p.domain, "*" if p.seen else "", "*" if p.eval else "",
                      p.in_domain, p.animatediff, p.identifier))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     for r in rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+    print(f"\nDMC envs (a2a demo task=...): {', '.join(DMC_TASKS)}")
     return 0

@@ -24,24 +24,13 @@ import numpy as np
 from flax import struct
 from mujoco import mjx
 
+from a2a_jax.envs.dmc import check_task
 from a2a_jax.envs.dmc import reset as reset_lib
 from a2a_jax.envs.dmc import tasks
 
-TASKS = {"dmc-humanoid-walk": ("humanoid", "walk"), "dmc-humanoid-stand": ("humanoid", "stand"),
-         "dmc-humanoid-run": ("humanoid", "run"), "dmc-dog-walk": ("dog", "walk")}
 # Video-TADPoLe / Adapt2Act render dm_control's camera 0 (a tracking camera) at these sizes.
 RENDER_CAMERA = {"humanoid": "back", "dog": "y-axis"}
 RENDER_SIZE = {"humanoid": 480, "dog": 512}
-
-
-def task_names() -> list[str]:
-    return list(TASKS)
-
-
-def check_task(name: str) -> tuple[str, str]:
-    if name not in TASKS:
-        raise KeyError(f"unknown DMC task {name!r}; known: {sorted(TASKS)}")
-    return TASKS[name]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -250,3 +239,24 @@ def make_env(task: str | DmcConfig, **overrides) -> DmcEnv:
     if config.action_repeat < 1:
         raise ValueError(f"action_repeat must be >= 1, got {config.action_repeat}")
     return _cached_env(config)
+
+
+def random_policy(state: State, key) -> jax.Array:
+    """Uniform actions in [-1, 1]^nu (the suite's action bounds), (B, nu)."""
+    return jax.random.uniform(key, state.data.ctrl.shape, minval=-1.0, maxval=1.0)
+
+
+def zero_policy(state: State, key) -> jax.Array:
+    return jnp.zeros(state.data.ctrl.shape)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1, 4))
+def rollout(env: DmcEnv, policy, state: State, key, steps: int):
+    """``steps`` env steps of ``policy(state, key) -> action (B, nu)`` (fresh key each step) as
+    one ``lax.scan``; returns ``(final_state, {"qpos": (T, B, nq), "reward": (T, B)})``."""
+    def body(s, k):
+        s = env.step_batched(s, policy(s, k))
+        return s, (s.data.qpos, s.reward)
+
+    final, (qpos, reward) = jax.lax.scan(body, state, jax.random.split(key, steps))
+    return final, {"qpos": qpos, "reward": reward}
