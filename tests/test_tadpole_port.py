@@ -1,0 +1,75 @@
+"""Video-TADPoLe through the real AnimateDiff port (tiny checkpoint saved and loaded from disk):
+``reward_source_from_config`` wires the VAE, the prompt cond and the UNet pair so that the
+rewards equal the formula evaluated on the port's own calls."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("diffusers")
+pytest.importorskip("transformers")
+torch.set_num_threads(1)
+
+from a2a_jax.composition import CompositionConfig  # noqa: E402
+from a2a_jax.diffusion.sampling import add_noise  # noqa: E402
+from a2a_jax.rewards.tadpole import TadpoleConfig, episode_noise, tadpole_rewards, window_ends  # noqa: E402
+from a2a_jax.rl.supervise import RewardConfig, reward_source_from_config  # noqa: E402
+from ports.animatediff import animatediff_cond, build_tiny_animatediff  # noqa: E402
+
+N, S, L = 4, 2, 9  # context, stride, steps
+
+
+@pytest.fixture(scope="module")
+def paths(tmp_path_factory):
+    return build_tiny_animatediff(tmp_path_factory.mktemp("tiny_ad"))
+
+
+def _source(paths, prompt=""):
+    large = dict(base=paths["base"], motion_adapter=paths["motion_adapter"], dtype="float32", device="cpu",
+                 latent_size=8)
+    cfg = RewardConfig(source="tadpole", composition=CompositionConfig("vanilla"), large=large, prompt=prompt,
+                       tadpole=TadpoleConfig(N, S, alignment_scale=1000.0, recon_scale=1000.0, windows_per_call=3))
+    return reward_source_from_config(cfg, "door-open"), cfg
+
+
+def test_rewards_through_the_animatediff_port(paths):
+    source, cfg = _source(paths)
+    frames = np.random.default_rng(0).integers(0, 256, (2, L + 1, 16, 16, 3), dtype=np.uint8)
+    latents = jnp.stack([source.encode(frames[:, i]) for i in range(L + 1)], 1)
+    assert latents.shape == (2, L + 1, 8, 8, 4)
+    success = jnp.zeros((2, L))
+    t, noise = episode_noise(cfg.tadpole, jax.random.key(0), 2, len(window_ends(L, N, S)), (8, 8, 4))
+    got = np.asarray(tadpole_rewards(source.model, cfg.tadpole, latents, success, t, noise))
+    # the formula on the port's own calls, one window at a time
+    ends = window_ends(L, N, S)
+    want = np.zeros((2, L))
+    count = np.zeros(L)
+    for b in range(2):
+        count[:] = 0
+        for w, e in enumerate(ends):
+            idx = np.arange(e - N + 2, e + 2)
+            x0 = latents[b, idx][None]
+            eps0 = noise[b, w][None]
+            x_t = add_noise(source.model.schedule, x0, eps0, t[b:b + 1])
+            eps_c, eps_u = source.model.pair_fn(x_t, t[b:b + 1], source.model.make_cond(x0[:, 0]))
+            mse = lambda d: np.asarray(jnp.mean(d ** 2, axis=(2, 3, 4)))[0]
+            align, rec = mse(eps_c - eps_u), mse(eps_u - eps0) - mse(eps_c - eps0)
+            score = np.sign(1000 * align) * np.log1p(np.abs(1000 * align)) + np.sign(1000 * rec) * np.log1p(np.abs(1000 * rec))
+            for k, step in enumerate(idx - 1):
+                if step >= 0:
+                    want[b, step] += score[k]
+                    count[step] += 1
+        want[b] /= count
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-4)
+    other, _ = _source(paths, prompt="a robot arm closing a window")
+    changed = np.asarray(tadpole_rewards(other.model, cfg.tadpole, latents, success, t, noise))
+    assert np.abs(changed - got).max() > 1e-3  # the prompt reaches the model
+
+
+def test_missing_model_folders_are_named(paths):
+    with pytest.raises(ValueError, match="reward.large.base"):
+        reward_source_from_config(RewardConfig(source="tadpole"), "door-open")
+    with pytest.raises(ValueError, match="reward.indomain_dir"):
+        reward_source_from_config(RewardConfig(source="tadpole", composition=CompositionConfig("ipa")), "door-open")
