@@ -28,7 +28,7 @@ run_stage() {
     indomain) stage indomain python3 bench/bench_indomain.py --paper --precision bfloat16 --steps 10 --sample-batches 1,16 ;;
     animatediff) stage animatediff python3 bench/bench_animatediff.py ${AD_ARGS:-} ;;
     planning) stage planning python3 bench/bench_planning.py ;;
-    tdmpc) stage tdmpc python3 bench/bench_tdmpc.py ;;
+    tdmpc) stage tdmpc python3 bench/bench_tdmpc.py ${TDMPC_ARGS:-} ;;
     fvd) stage fvd python3 bench/bench_fvd.py ;;
     collect) stage collect python3 bench/bench_collect.py --paper ;;
     *) echo "unknown stage $1 (env dmc indomain animatediff planning tdmpc fvd collect)"; return 2 ;;
