@@ -1,7 +1,7 @@
 # Policy supervision on DMC humanoid walk (paper: Table "Policy Supervision on Continuous Control"):
 # TD-MPC humanoid settings (iterations 12, latent 100, lr 1e-3, batch 512), action repeat 2, episodes of
 # 150 agent steps (official cfgs/tasks/humanoid.yaml: 300 / action_repeat), 2M agent steps, 5 seeds.
-# TADPoLe noise level per method (paper table): in-domain 600, finetune 700, dreambooth 500, pa 700, ipa 600.
+# TADPoLe noise level (noise_level: null) per method from the paper table: in-domain 600, finetune 700, dreambooth 500, pa 700, ipa 600.
 tasks: [dmc-humanoid-walk]
 seeds: [1, 2, 3, 4, 5]
 tdmpc:
@@ -35,7 +35,7 @@ tdmpc:
 reward:
   source: tadpole  # or ground_truth
   composition: {mode: ipa}  # vanilla | indomain | pa | ipa | finetune | dreambooth
-  tadpole: {context_window: 8, stride: 4, noise_level: 600, noise_range: 100, alignment_scale: 1000.0, recon_scale: 1000.0, sparse_scale: 0.0, windows_per_call: 4}
+  tadpole: {context_window: 8, stride: 4, noise_level: null, noise_range: 100, alignment_scale: 1000.0, recon_scale: 1000.0, sparse_scale: 0.0, windows_per_call: 4}
   indomain_dir: ""  # a2a train-indomain run (indomain / pa / ipa)
   indomain_text: ""
   large: {base: "", motion_adapter: "", dtype: float16}  # ports.animatediff.AnimateDiffConfig fields

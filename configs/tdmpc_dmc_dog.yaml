@@ -1,6 +1,6 @@
 # Policy supervision on DMC dog walk: TD-MPC dog settings (iterations 8, latent 100, lr 3e-4, batch 2048),
 # action repeat 2, 150 agent steps per episode, 2M agent steps, 5 seeds, 512 px frames.
-# TADPoLe noise level per method (paper table): in-domain 600, finetune 700, dreambooth 600, pa 700, ipa 500.
+# TADPoLe noise level (noise_level: null) per method from the paper table: in-domain 600, finetune 700, dreambooth 600, pa 700, ipa 500.
 tasks: [dmc-dog-walk]
 seeds: [1, 2, 3, 4, 5]
 tdmpc:
@@ -34,7 +34,7 @@ tdmpc:
 reward:
   source: tadpole  # or ground_truth
   composition: {mode: ipa}  # vanilla | indomain | pa | ipa | finetune | dreambooth
-  tadpole: {context_window: 8, stride: 4, noise_level: 500, noise_range: 100, alignment_scale: 1000.0, recon_scale: 1000.0, sparse_scale: 0.0, windows_per_call: 4}
+  tadpole: {context_window: 8, stride: 4, noise_level: null, noise_range: 100, alignment_scale: 1000.0, recon_scale: 1000.0, sparse_scale: 0.0, windows_per_call: 4}
   indomain_dir: ""  # a2a train-indomain run (indomain / pa / ipa)
   indomain_text: ""
   large: {base: "", motion_adapter: "", dtype: float16}  # ports.animatediff.AnimateDiffConfig fields

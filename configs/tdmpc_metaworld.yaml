@@ -35,7 +35,7 @@ tdmpc:
 reward:
   source: tadpole  # or ground_truth
   composition: {mode: ipa}  # vanilla | indomain | pa | ipa | finetune | dreambooth
-  tadpole: {context_window: 8, stride: 4, noise_level: 700, noise_range: 100, alignment_scale: 1000.0, recon_scale: 1000.0, sparse_scale: 1.0, windows_per_call: 4}
+  tadpole: {context_window: 8, stride: 4, noise_level: null, noise_range: 100, alignment_scale: 1000.0, recon_scale: 1000.0, sparse_scale: 1.0, windows_per_call: 4}  # null: the paper's level (700)
   indomain_dir: ""  # a2a train-indomain run (indomain / pa / ipa)
   indomain_text: ""
   large: {base: "", motion_adapter: "", dtype: float16}  # ports.animatediff.AnimateDiffConfig fields

@@ -11,7 +11,7 @@ import pytest
 
 from a2a_jax.composition import CompositionConfig, ScoreModel
 from a2a_jax.diffusion.schedule import make_schedule
-from a2a_jax.rewards.tadpole import (RewardModel, TadpoleConfig, composed_reward_model, episode_noise,
+from a2a_jax.rewards.tadpole import (RewardModel, TadpoleConfig, composed_reward_model, episode_noise, resolve_noise_level,
                                      tadpole_rewards, window_ends)
 
 SCHEDULE = make_schedule()
@@ -156,9 +156,19 @@ def test_bad_inputs_are_refused():
 
 
 def test_episode_noise_levels_in_range():
-    cfg = TadpoleConfig()
+    cfg = TadpoleConfig(noise_level=700)
     t, noise = episode_noise(cfg, jax.random.key(0), 256, 3, (2, 2, 4))
     t = np.asarray(t)
     assert t.min() >= 700 and t.max() < 800 and len(np.unique(t)) > 50
     assert noise.shape == (256, 3, 8, 2, 2, 4)
     assert window_ends(200, 8, 4).tolist() == list(range(6, 200, 4)) + [199]
+    with pytest.raises(ValueError, match="noise_level is None"):
+        episode_noise(TadpoleConfig(), jax.random.key(0), 1, 1, (2, 2, 4))
+
+
+def test_paper_noise_levels():
+    assert resolve_noise_level(TadpoleConfig(), "door-open", "ipa").noise_level == 700
+    assert resolve_noise_level(TadpoleConfig(), "dmc-dog-walk", "ipa").noise_level == 500
+    assert resolve_noise_level(TadpoleConfig(), "dmc-humanoid-walk", "dreambooth").noise_level == 500
+    assert resolve_noise_level(TadpoleConfig(), "dmc-humanoid-walk", "indomain").noise_level == 600
+    assert resolve_noise_level(TadpoleConfig(noise_level=321), "dmc-dog-walk", "pa").noise_level == 321

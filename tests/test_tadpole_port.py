@@ -30,7 +30,7 @@ def _source(paths, prompt=""):
     large = dict(base=paths["base"], motion_adapter=paths["motion_adapter"], dtype="float32", device="cpu",
                  latent_size=8)
     cfg = RewardConfig(source="tadpole", composition=CompositionConfig("vanilla"), large=large, prompt=prompt,
-                       tadpole=TadpoleConfig(N, S, alignment_scale=1000.0, recon_scale=1000.0, windows_per_call=3))
+                       tadpole=TadpoleConfig(N, S, noise_level=700, alignment_scale=1000.0, recon_scale=1000.0, windows_per_call=3))
     return reward_source_from_config(cfg, "door-open"), cfg
 
 

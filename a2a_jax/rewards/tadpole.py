@@ -16,7 +16,7 @@ the mean of ``score`` at ``o_{j+1}`` over every evaluated window containing it, 
 frames ``o_{e-n+2} … o_{e+1}`` — for e = n−2, n−2+s, n−2+2s, … and at the last step; the first
 window's frame ``o_0`` scores no step. The noise level is drawn once per episode (per env)
 uniformly in ``[noise_level, noise_level + noise_range)`` (official: ``randint(level, level+100)``;
-MetaWorld 700, DMC per method: paper table), fresh ε₀ per window.
+MetaWorld 700, DMC per method: paper table, :func:`paper_noise_level`), fresh ε₀ per window.
 
 Composition: ε(·|text) and ε(·) are the composed model's conditional and unconditional scores,
 i.e. the paper's ε̃ at guidance α = 1 and α = 0 — (L_c, L_u) for vanilla/finetune/dreambooth,
@@ -46,7 +46,7 @@ class TadpoleConfig:
 
     context_window: int = 8
     stride: int = 4
-    noise_level: int = 700
+    noise_level: int | None = None  # None: the paper's level for the task and mode (paper_noise_level)
     noise_range: int = 100
     alignment_scale: float = 1000.0
     recon_scale: float = 1000.0
@@ -56,6 +56,27 @@ class TadpoleConfig:
     def __post_init__(self):
         if self.context_window < 2 or self.stride < 1 or self.noise_range < 1 or self.windows_per_call < 1:
             raise ValueError(f"need context_window >= 2, stride >= 1, noise_range >= 1, windows_per_call >= 1; got {self}")
+
+
+# Paper table "VideoTADPoLe Noise Levels for DeepMind Control"; MetaWorld uses 700 for every mode
+# (paper: "noise level of 700"), as does any mode the table leaves out (official default).
+DMC_NOISE_LEVELS = {
+    "humanoid-walk": {"indomain": 600, "finetune": 700, "dreambooth": 500, "pa": 700, "ipa": 600},
+    "dog-walk": {"indomain": 600, "finetune": 700, "dreambooth": 600, "pa": 700, "ipa": 500},
+}
+DEFAULT_NOISE_LEVEL = 700
+
+
+def paper_noise_level(task: str, mode: str) -> int:
+    """The noise level the paper uses for ``task`` (``door-open``, ``dmc-dog-walk``, ...) and ``mode``."""
+    return DMC_NOISE_LEVELS.get(task.removeprefix("dmc-"), {}).get(mode, DEFAULT_NOISE_LEVEL)
+
+
+def resolve_noise_level(cfg: TadpoleConfig, task: str, mode: str) -> TadpoleConfig:
+    """``cfg`` with ``noise_level`` set (the paper's when None)."""
+    if cfg.noise_level is not None:
+        return cfg
+    return dataclasses.replace(cfg, noise_level=paper_noise_level(task, mode))
 
 
 def symlog(x):
@@ -105,6 +126,8 @@ def window_scores(pair_fn: EpsPairFn, schedule: NoiseSchedule, windows: jax.Arra
 
 def episode_noise(cfg: TadpoleConfig, key: jax.Array, n_envs: int, n_windows: int, frame_shape: tuple[int, ...]):
     """Per-env noise levels (B,) in [level, level + range) and per-window source noise (B, W, n, ...)."""
+    if cfg.noise_level is None:
+        raise ValueError("TadpoleConfig.noise_level is None: resolve it first (resolve_noise_level)")
     k_t, k_eps = jax.random.split(key)
     t = jax.random.randint(k_t, (n_envs,), cfg.noise_level, cfg.noise_level + cfg.noise_range)
     noise = jax.random.normal(k_eps, (n_envs, n_windows, cfg.context_window) + tuple(frame_shape))

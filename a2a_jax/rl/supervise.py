@@ -40,7 +40,7 @@ import yaml
 from a2a_jax.composition import CompositionConfig
 from a2a_jax.config import ConfigError, load_cli_config, load_config, to_dict
 from a2a_jax.report import markdown_table
-from a2a_jax.rewards.tadpole import RewardModel, TadpoleConfig, episode_rewards
+from a2a_jax.rewards.tadpole import RewardModel, TadpoleConfig, episode_rewards, resolve_noise_level
 from a2a_jax.rl import tdmpc
 from a2a_jax.rl.envs import action_dim, domain_of, first_env, make_task_env, step_repeat
 from a2a_jax.train.indomain import checkpoint_manager
@@ -257,6 +257,7 @@ def train_run(cfg: SuperviseConfig, task: str, seed: int, run_dir: pathlib.Path,
     _jsonl_keep(eval_path, lambda r: r["step"] <= resumed_at)
     (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
     frame_fn = _frame_fn(env, source, cfg)
+    tadpole_cfg = resolve_noise_level(cfg.reward.tadpole, task, cfg.reward.composition.mode)
     start, updates = int(progress["round"]), int(progress["updates"])
     per_round, evals = cfg.steps_per_round, []
     if eval_path.exists():
@@ -275,7 +276,7 @@ def train_run(cfg: SuperviseConfig, task: str, seed: int, run_dir: pathlib.Path,
             if source is None:
                 reward = ep["reward"]
             else:
-                reward = episode_rewards(source.model, cfg.reward.tadpole, ep["latents"], ep["success"], k_reward)
+                reward = episode_rewards(source.model, tadpole_cfg, ep["latents"], ep["success"], k_reward)
             tdmpc.check_capacity(replay, per_round)
             replay = tdmpc.add_episodes(replay, ep["obs"], ep["action"], reward, horizon=cfg.tdmpc.horizon)
             collected = step + per_round
