@@ -10,6 +10,9 @@ Loading (``load_animatediff(AnimateDiffConfig)``), from local folders in diffuse
 * AnimateLCM: ``scheduler="lcm"`` (LCMScheduler from the base scheduler config) and ``lcm_lora``:
   a LoRA ``.safetensors`` file (or a folder holding ``pytorch_lora_weights.safetensors``) loaded
   with diffusers' ``load_lora_weights`` at ``lcm_lora_scale`` (0.8, as the official code).
+* ``dreambooth``: a DreamBooth LoRA folder written by ``a2a dreambooth`` (diffusers LoRA format,
+  SD UNet + CLIP text encoder; composition mode ``dreambooth``), at ``dreambooth_scale``; a
+  directly finetuned motion module (mode ``finetune``) is just another ``motion_adapter`` folder.
 * ``controlnet``: optional SparseCtrl RGB ControlNet folder; frame 0 is conditioned on the
   observation's VAE latent (the RGB variant's "simplified condition embedding").
 * The scheduler follows the official code: the base folder's scheduler config with
@@ -58,6 +61,8 @@ class AnimateDiffConfig:
     controlnet_scale: float = 1.0
     lcm_lora: str = ""  # AnimateLCM LoRA file or folder; "" for none
     lcm_lora_scale: float = 0.8
+    dreambooth: str = ""  # DreamBooth LoRA folder (a2a dreambooth: unet + text encoder); "" for none
+    dreambooth_scale: float = 1.0
     scheduler: str = "ddim"  # ddim | lcm
     beta_schedule: str = "linear"  # official override of SD 1.5's scaled_linear
     variant: str = ""  # weight file variant, e.g. "fp16" (diffusion_pytorch_model.fp16.safetensors)
@@ -181,14 +186,11 @@ def load_animatediff(cfg: AnimateDiffConfig) -> AnimateDiff:
     from diffusers import (
         AnimateDiffPipeline,
         AnimateDiffSparseControlNetPipeline,
-        AutoencoderKL,
         MotionAdapter,
         SparseControlNetModel,
         UNet2DConditionModel,
         UNetMotionModel,
     )
-    from diffusers.models.attention_processor import AttnProcessor2_0
-    from transformers import CLIPTextModel, CLIPTokenizer
 
     if cfg.dtype not in DTYPES:
         raise ValueError(f"unknown dtype {cfg.dtype!r}; expected one of {tuple(DTYPES)}")
@@ -216,25 +218,12 @@ def load_animatediff(cfg: AnimateDiffConfig) -> AnimateDiff:
         controlnet = SparseControlNetModel.from_pretrained(controlnet_dir, **kw)
         if not controlnet.config.use_simplified_condition_embedding:
             raise ValueError(f"{controlnet_dir} is not an RGB SparseCtrl (no simplified condition embedding)")
-    parts = dict(
-        vae=AutoencoderKL.from_pretrained(base, subfolder="vae", **kw),
-        text_encoder=CLIPTextModel.from_pretrained(base, subfolder="text_encoder", **kw),
-        tokenizer=CLIPTokenizer.from_pretrained(base, subfolder="tokenizer"),
-        unet=unet,
-        motion_adapter=None,
-        scheduler=_make_scheduler(base, cfg),
-    )
+    parts = dict(**_sd_parts(base, cfg, kw), unet=unet, motion_adapter=None)
     if controlnet is not None:
         pipeline = AnimateDiffSparseControlNetPipeline(**parts, controlnet=controlnet)
     else:
         pipeline = AnimateDiffPipeline(**parts)
-    if cfg.lcm_lora:
-        _load_lora(pipeline, cfg.lcm_lora, cfg.lcm_lora_scale)
-    pipeline.to(device)
-    for module in (pipeline.unet, pipeline.vae, pipeline.text_encoder, controlnet):
-        if module is not None:
-            module.eval().requires_grad_(False)
-    pipeline.unet.set_attn_processor(AttnProcessor2_0())
+    _finish_pipeline(pipeline, cfg, device, controlnet)
     unet = pipeline.unet
     if cfg.channels_last:
         unet.to(memory_format=torch.channels_last)
@@ -247,18 +236,77 @@ def load_animatediff(cfg: AnimateDiffConfig) -> AnimateDiff:
     )
 
 
-def _load_lora(pipeline, lora: str, scale: float) -> None:
+def _sd_parts(base: pathlib.Path, cfg: AnimateDiffConfig, kw: dict) -> dict:
+    """VAE, CLIP text encoder, tokenizer and scheduler of a checked base folder."""
+    from diffusers import AutoencoderKL
+    from transformers import CLIPTextModel, CLIPTokenizer
+
+    return dict(
+        vae=AutoencoderKL.from_pretrained(base, subfolder="vae", **kw),
+        text_encoder=CLIPTextModel.from_pretrained(base, subfolder="text_encoder", **kw),
+        tokenizer=CLIPTokenizer.from_pretrained(base, subfolder="tokenizer"),
+        scheduler=_make_scheduler(base, cfg),
+    )
+
+
+def _finish_pipeline(pipeline, cfg: AnimateDiffConfig, device: torch.device, controlnet=None) -> None:
+    """LoRAs (LCM, DreamBooth) at their scales, device, eval mode with gradients off, SDPA attention."""
+    from diffusers.models.attention_processor import AttnProcessor2_0
+
+    loras = [(cfg.lcm_lora, "lcm-lora", cfg.lcm_lora_scale, "LCM LoRA"),
+             (cfg.dreambooth, "dreambooth", cfg.dreambooth_scale, "DreamBooth LoRA")]
+    active = [(name, scale) for path, name, scale, _ in loras if path]
+    for path, name, _, what in loras:
+        if path:
+            _load_lora(pipeline, path, name, what)
+    if active:
+        pipeline.set_adapters([n for n, _ in active], [s for _, s in active])
+    pipeline.to(device)
+    for module in (pipeline.unet, pipeline.vae, pipeline.text_encoder, controlnet):
+        if module is not None:
+            module.eval().requires_grad_(False)
+    pipeline.unet.set_attn_processor(AttnProcessor2_0())
+
+
+def _load_lora(pipeline, lora: str, adapter_name: str, what: str) -> None:
+    """Loads a diffusers-format LoRA file (or a folder holding pytorch_lora_weights.safetensors)."""
     path = pathlib.Path(lora).expanduser()
     if path.is_dir():
         folder, weight_name = path, "pytorch_lora_weights.safetensors"
     else:
         folder, weight_name = path.parent, path.name
     if not (folder / weight_name).is_file():
-        raise FileNotFoundError(f"LCM LoRA weights {str(folder / weight_name)!r} do not exist")
+        raise FileNotFoundError(f"{what} weights {str(folder / weight_name)!r} do not exist")
     if importlib.util.find_spec("peft") is None:
         raise ImportError("loading a LoRA needs peft: pip install peft")
-    pipeline.load_lora_weights(str(folder), weight_name=weight_name, adapter_name="lcm-lora")
-    pipeline.set_adapters(["lcm-lora"], [scale])
+    pipeline.load_lora_weights(str(folder), weight_name=weight_name, adapter_name=adapter_name)
+
+
+def load_stable_diffusion(cfg: AnimateDiffConfig) -> AnimateDiff:
+    """The SD 1.5 base of ``cfg`` alone (no motion modules, no controlnet): ``unet`` is its
+    UNet2DConditionModel and ``pipeline`` a StableDiffusionPipeline over the same modules, so
+    ``encode_frames`` / ``encode_prompts`` work on it; a DreamBooth LoRA (``cfg.dreambooth``) is
+    loaded at ``cfg.dreambooth_scale``. Used by the DreamBooth trainer; refuses an assembled
+    AnimateDiffPipeline folder (its UNet already carries motion modules)."""
+    from diffusers import StableDiffusionPipeline, UNet2DConditionModel
+
+    if cfg.dtype not in DTYPES:
+        raise ValueError(f"unknown dtype {cfg.dtype!r}; expected one of {tuple(DTYPES)}")
+    dtype, device = DTYPES[cfg.dtype], _device(cfg.device)
+    base = check_folder(cfg.base, "Stable Diffusion 1.5 base", _base_required(cfg.variant))
+    unet_class = json.loads((base / "unet" / "config.json").read_text()).get("_class_name")
+    if unet_class != "UNet2DConditionModel":
+        raise ValueError(f"{base / 'unet'} is a {unet_class}; a Stable Diffusion base needs a UNet2DConditionModel")
+    kw = dict(torch_dtype=dtype, variant=cfg.variant or None)
+    unet = UNet2DConditionModel.from_pretrained(base, subfolder="unet", **kw)
+    pipeline = StableDiffusionPipeline(**_sd_parts(base, cfg, kw), unet=unet, safety_checker=None,
+                                       feature_extractor=None, requires_safety_checker=False)
+    _finish_pipeline(pipeline, dataclasses.replace(cfg, lcm_lora=""), device)
+    return AnimateDiff(
+        cfg=cfg, tokenizer=pipeline.tokenizer, text_encoder=pipeline.text_encoder, vae=pipeline.vae,
+        unet=pipeline.unet, scheduler=pipeline.scheduler, controlnet=None, pipeline=pipeline,
+        schedule=schedule_from_scheduler(pipeline.scheduler), device=device, dtype=dtype,
+    )
 
 
 # --------------------------------------------------------------------------- text and VAE
@@ -460,7 +508,7 @@ def _randomise_zero_init(module: torch.nn.Module, generator: torch.Generator, st
 
 def build_tiny_animatediff(
     folder: str | os.PathLike, *, assembled: bool = False, controlnet: bool = False, lcm_lora: bool = False,
-    seed: int = 0, channels: tuple[int, int] = (32, 64),
+    seed: int = 0, channels: tuple[int, int] = (32, 64), adapter: dict | None = None,
 ) -> dict[str, str]:
     """Writes a tiny SD-1.5-layout checkpoint (+ MotionAdapter, optional SparseCtrl and LoRA) with
     ``save_pretrained``; returns the AnimateDiffConfig fields that point at it.
@@ -468,6 +516,7 @@ def build_tiny_animatediff(
     UNet2D block channels (32, 64) + MotionAdapter -> a 1.77M-parameter UNetMotionModel; the VAE
     has 2 blocks (factor 2); CLIP text 2 layers of width 32 with the real CLIP tokenizer.
     ``assembled=True`` writes one AnimateDiffPipeline folder (unet/ is a UNetMotionModel).
+    ``adapter``: MotionAdapter config overrides (e.g. ``motion_transformer_layers_per_block``).
     """
     from diffusers import (
         AnimateDiffPipeline,
@@ -489,8 +538,8 @@ def build_tiny_animatediff(
                    norm_num_groups=32)
     unet = UNet2DConditionModel(sample_size=8, down_block_types=("CrossAttnDownBlock2D", "DownBlock2D"),
                                 up_block_types=("UpBlock2D", "CrossAttnUpBlock2D"), **unet_kw)
-    adapter = MotionAdapter(block_out_channels=channels, motion_layers_per_block=2, motion_num_attention_heads=4,
-                            motion_norm_num_groups=32, motion_max_seq_length=32)
+    adapter = MotionAdapter(**{**dict(block_out_channels=channels, motion_layers_per_block=2, motion_num_attention_heads=4,
+                                      motion_norm_num_groups=32, motion_max_seq_length=32), **(adapter or {})})
     vae = AutoencoderKL(block_out_channels=(32, 64), down_block_types=("DownEncoderBlock2D",) * 2,
                         up_block_types=("UpDecoderBlock2D",) * 2, latent_channels=4, norm_num_groups=32, sample_size=16)
     text = CLIPTextModel(CLIPTextConfig(hidden_size=width, intermediate_size=64, num_hidden_layers=2,

@@ -90,10 +90,13 @@ def standin_text(prompts: Sequence[str], length: int, dim: int) -> np.ndarray:
 
 def latent_cache_from_demos(demos_path: str, codec: FrameCodec, *, frames: int, clips: int, text_len: int,
                             text_dim: int, tasks: Sequence[str] | None = None, seed: int = 0,
-                            batch: int = 16, success_only: bool = True):
+                            batch: int = 16, success_only: bool = True, prompt_key: str = "in_domain",
+                            text_fn: Callable[[list[str]], np.ndarray] | None = None):
     """A :class:`a2a_jax.train.indomain.LatentClips` of ``clips`` clips (1 + ``frames`` frames,
     spread evenly from a random start to the episode's end, as AVDC) of the demos at
-    ``demos_path``, encoded with ``codec``, with :func:`standin_text` of the in-domain prompts."""
+    ``demos_path``, encoded with ``codec``, with :func:`standin_text` of the in-domain prompts.
+    ``prompt_key="animatediff"`` takes the AnimateDiff prompts instead, and ``text_fn(prompts) ->
+    (B, L, D)`` a real text encoder instead of the stand-in (then text_len / text_dim are unused)."""
     from a2a_jax.data.loaders import Demos, video_clips
     from a2a_jax.train.indomain import LatentClips
 
@@ -103,7 +106,8 @@ def latent_cache_from_demos(demos_path: str, codec: FrameCodec, *, frames: int, 
     while sum(len(x) for x in latents) < clips:
         b = next(stream)
         latents.append(np.asarray(codec.encode(jnp.asarray(b["video"]))))
-        prompts += list(b["in_domain"])
+        prompts += [str(p) for p in b[prompt_key]]
     latents = np.concatenate(latents)[:clips]
     prompts = prompts[:clips]
-    return LatentClips(latents.astype(np.float32), standin_text(prompts, text_len, text_dim), tuple(prompts))
+    text = standin_text(prompts, text_len, text_dim) if text_fn is None else np.asarray(text_fn(prompts), np.float32)
+    return LatentClips(latents.astype(np.float32), text, tuple(prompts))
