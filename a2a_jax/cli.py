@@ -21,6 +21,7 @@ VERBS: dict[str, tuple[str, str]] = {
     "quickstart": ("a2a_jax.quickstart:cli_quickstart", "the visual-planning pipeline end to end on a tiny default (CPU)"),
     "supervise": ("a2a_jax.rl.supervise:cli_supervise", "train / resume / evaluate TD-MPC with ground-truth or Video-TADPoLe rewards"),
     "discriminate": ("a2a_jax.rewards.discriminate:cli_discriminate", "offline TADPoLe grid: expert vs poor video margin per setting"),
+    "fvd": ("a2a_jax.eval.video_quality:cli_fvd", "FVD of free-form generation / continued denoising, methods x seen/unseen tasks"),
 }
 
 
