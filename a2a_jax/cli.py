@@ -17,6 +17,8 @@ VERBS: dict[str, tuple[str, str]] = {
     "collect": ("a2a_jax.data.collect:cli_collect", "collect / resume a demonstration dataset (frames, actions, states)"),
     "train-indomain": ("a2a_jax.train.indomain:cli_train_indomain", "train / resume the in-domain latent video model"),
     "train-idm": ("a2a_jax.planning.train_idm:cli_train_idm", "train / resume the inverse dynamics model (frame pair -> action)"),
+    "finetune": ("a2a_jax.train.adaptation:cli_finetune", "finetune / resume AnimateDiff's motion modules on in-domain clips"),
+    "dreambooth": ("a2a_jax.train.adaptation:cli_dreambooth", "train / resume a DreamBooth LoRA (SD UNet + text encoder) on stills"),
     "eval-plan": ("a2a_jax.eval.plan:cli_eval_plan", "closed-loop visual planning success table: methods x tasks x seeds"),
     "quickstart": ("a2a_jax.quickstart:cli_quickstart", "the visual-planning pipeline end to end on a tiny default (CPU)"),
     "supervise": ("a2a_jax.rl.supervise:cli_supervise", "train / resume / evaluate TD-MPC with ground-truth or Video-TADPoLe rewards"),
