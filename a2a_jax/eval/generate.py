@@ -1,0 +1,119 @@
+"""Videos from an adapted model for video-quality metrics: free-form generation and continued
+denoising (paper §4 "Additional Metrics", appendix "Continued Denoising"), batched, for every
+adaptation mode through one path: ``composed_eps_fn`` + the DDIM sampler.
+
+* **Free-form generation**: x_T ~ N(0, I), DDIM (``sampler``, official 25 steps), conditioned on
+  each clip's task prompt and its real first frame (the in-domain model's ``cond["frame"]``;
+  AnimateDiff's SparseCtrl frame 0 when a ControlNet is loaded).
+* **Continued denoising**: the real clip's latents are noised to ``t = noise_level`` (paper 700)
+  and denoised with ``num_steps`` DDIM steps (paper 10), same conditioning
+  (:func:`a2a_jax.diffusion.sampling.continued_denoising`).
+
+Frames: a clip is ``1 + P`` frames, the real first frame then P generated ones (P = the
+in-domain model's F; the large model's leading observation frame, when it has one, is dropped
+and the real frame put back). The paper quotes 16 frames for continued denoising with
+AnimateDiff; composed with the 8-frame in-domain model the state here is its 8 (+1) frames.
+
+Models come as :class:`a2a_jax.planning.planner.PlanModel` (score model + how to condition it
+on a frame latent and task names), loaded by :func:`a2a_jax.eval.plan.load_method`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from a2a_jax.composition import CompositionConfig, composed_eps_fn, composed_frames
+from a2a_jax.diffusion.sampling import SamplerConfig, continued_denoising, ddim_sample
+from a2a_jax.planning.codec import FrameCodec
+from a2a_jax.planning.planner import PlanModel
+
+
+@dataclasses.dataclass(frozen=True)
+class ContinuedConfig:
+    """Continued denoising (paper: noise level 700, 10 DDIM steps)."""
+
+    noise_level: int = 700
+    num_steps: int = 10
+
+
+class VideoGenerator:
+    """One adaptation method's free-form and continued-denoising videos (uint8, batched)."""
+
+    def __init__(self, composition: CompositionConfig, small: PlanModel | None, large: PlanModel | None,
+                 codec: FrameCodec, sampler: SamplerConfig, continued: ContinuedConfig = ContinuedConfig()):
+        if sampler.guidance is not None:
+            raise ValueError(f"sampler.guidance must be null (composition.guidance sets w), got {sampler.guidance}")
+        small = small if composition.uses_small else None
+        large = large if composition.uses_large else None
+        self.eps_fn, self.jittable = composed_eps_fn(composition, small and small.score, large and large.score)
+        self.frames = composed_frames(composition, small and small.score, large and large.score)
+        self.lead = large.leading_frames if large is not None else 0
+        if small is not None and large is not None and large.score.num_frames - small.score.num_frames != self.lead:
+            raise ValueError(f"large model {large.score.name!r} has {large.score.num_frames} frames with {self.lead} "
+                             f"leading observation frame(s), the small one {small.score.num_frames}: they do not align")
+        self.composition, self.small, self.large, self.codec = composition, small, large, codec
+        self.schedule = (small or large).score.schedule
+        self.latent_hw = tuple((large or small).score.latent_hw)
+        s, c = sampler, continued
+        free = lambda x_T, cond: ddim_sample(
+            self.eps_fn, self.schedule, x_T, cond, num_steps=s.num_steps, eta=s.eta,
+            key=jax.random.key(0) if s.eta > 0 else None, spacing=s.spacing, steps_offset=s.steps_offset,
+            set_alpha_to_one=s.set_alpha_to_one, jit=self.jittable)
+        cont = lambda x0, cond, key: continued_denoising(
+            self.eps_fn, self.schedule, x0, cond, key=key, noise_level=c.noise_level, num_steps=c.num_steps,
+            eta=s.eta, jit=self.jittable)
+        self._free = jax.jit(free) if self.jittable else free
+        self._cont = jax.jit(cont) if self.jittable else cont
+
+    @property
+    def clip_frames(self) -> int:
+        """1 + P: the real first frame and the P generated frames of every output video."""
+        return 1 + self.frames - self.lead
+
+    def _check(self, frames: np.ndarray, tasks: Sequence[str]) -> None:
+        H, W = frames.shape[-3:-1]
+        f = self.codec.factor
+        if (H // f, W // f) != self.latent_hw or H % f or W % f:
+            raise ValueError(f"frames {H}x{W} do not encode to the models' {self.latent_hw} latents "
+                             f"(need {self.latent_hw[0] * f}x{self.latent_hw[1] * f})")
+        if len(tasks) != len(frames):
+            raise ValueError(f"{len(frames)} videos but {len(tasks)} task names")
+
+    def _cond(self, first_latent: jax.Array, tasks: Sequence[str]) -> dict:
+        cond = {}
+        if self.small is not None:
+            cond["small"] = self.small.cond(first_latent, tuple(tasks))
+        if self.large is not None:
+            cond["large"] = self.large.cond(first_latent, tuple(tasks))
+        return cond
+
+    def _video(self, first: np.ndarray, latents: jax.Array) -> np.ndarray:
+        """Real first frames (B, H, W, 3) + decoded generated latents (minus leading frames)."""
+        gen = np.asarray(self.codec.decode(latents[:, self.lead:]))
+        return np.concatenate([first[:, None], gen], axis=1)
+
+    def free_form(self, first_frames: np.ndarray, tasks: Sequence[str], key: jax.Array) -> np.ndarray:
+        """uint8 first frames (B, H, W, 3) + task names -> uint8 videos (B, 1 + P, H, W, 3) from pure noise."""
+        first_frames = np.asarray(first_frames)
+        self._check(first_frames, tasks)
+        latent = self.codec.encode(jnp.asarray(first_frames)[:, None])[:, 0]
+        x_T = jax.random.normal(key, (len(first_frames), self.frames, *self.latent_hw, latent.shape[-1]), jnp.float32)
+        return self._video(first_frames, self._free(x_T, self._cond(latent, tasks)))
+
+    def continued(self, clips: np.ndarray, tasks: Sequence[str], key: jax.Array) -> tuple[np.ndarray, np.ndarray]:
+        """uint8 real clips (B, 1 + P, H, W, 3) -> ``(denoised, noised)`` uint8 videos of the same shape
+        (frame 0 is the real first frame in both; ``noised`` is the decoded x_t the sampler starts from)."""
+        clips = np.asarray(clips)
+        self._check(clips, tasks)
+        if clips.ndim != 5 or clips.shape[1] != self.clip_frames:
+            raise ValueError(f"clips must be (B, {self.clip_frames}, H, W, 3) (1 real + {self.clip_frames - 1} "
+                             f"frames), got {clips.shape}")
+        latents = self.codec.encode(jnp.asarray(clips))
+        x0 = latents[:, 1 - self.lead:]  # the state's frames: with a leading frame it is the observation's slot
+        denoised, noised = self._cont(x0, self._cond(latents[:, 0], tasks), key)
+        return self._video(clips[:, 0], denoised), self._video(clips[:, 0], noised)

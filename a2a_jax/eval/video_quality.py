@@ -1,0 +1,303 @@
+"""``a2a fvd``: FVD of free-form generation and of continued denoising, methods x seen/unseen
+MetaWorld tasks (paper Tables "FVD Scores with Free-form Generation" / "with Continued
+Denoising": 1,000 videos per set over its 7 tasks).
+
+For each set (the 7 seen tasks whose demos adapted the models, the 7 unseen ones), ``videos``
+real clips of ``frames`` frames are drawn from the demonstration dataset ``demos`` (the
+in-domain examples, evenly over the set's tasks, as the in-domain trainer samples clips:
+``a2a_jax.data.loaders.video_clips``). Every method then makes one video per real clip, with
+that clip's first frame and task prompt: free-form (from pure noise) and continued denoising
+(the clip noised to ``continued.noise_level``); FVD compares each generated set with the real
+one (I3D Kinetics-400 logits, :mod:`a2a_jax.eval.i3d`, Fréchet distance in float64).
+
+Outputs under ``out_dir``: ``fvd.{json,csv,md}`` (one table per generation kind, rows Seen /
+Unseen, columns the methods, as the paper), ``strips/<method>_<set>.png`` (rows: noised input,
+continued-denoising result, ground truth, for ``strip_videos`` clips) and ``features/``: the I3D
+features of every (kind, method, set) cell, written atomically when the cell is done; a rerun
+(``resume=true``) reuses the cells whose recorded settings match, so a killed run loses at
+most one cell.
+
+``i3d.checkpoint`` must be a local I3D file (``ports.i3d``); it is checked before any model is
+loaded. ``i3d.random_init=true`` (tests, smoke runs) uses random weights and labels every
+output "random-weight I3D: not comparable to published FVD".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import pathlib
+import time
+from typing import Callable, Sequence
+
+import jax
+import numpy as np
+
+from a2a_jax.config import ConfigError, load_cli_config, to_dict
+from a2a_jax.diffusion.sampling import SamplerConfig
+from a2a_jax.eval.fvd import fvd_from_features
+from a2a_jax.eval.generate import ContinuedConfig, VideoGenerator
+from a2a_jax.eval.i3d import MIN_FRAMES, I3D, I3DConfig, extract_features, feature_fn, init_i3d_params
+from a2a_jax.eval.plan import PlanMethod, has_checkpoint, load_method
+from a2a_jax.prompts import prompt_table
+from a2a_jax.report import markdown_table
+
+SEEN = tuple(t for t, p in prompt_table().items() if p.domain == "metaworld" and p.seen)
+UNSEEN = tuple(t for t, p in prompt_table().items() if p.domain == "metaworld" and not p.seen)
+KINDS = ("freeform", "continued")
+KIND_TITLES = {"freeform": "FVD with Free-form Generation", "continued": "FVD with Continued Denoising"}
+RANDOM_I3D_NOTE = "random-weight I3D: not comparable to published FVD"
+
+
+@dataclasses.dataclass(frozen=True)
+class I3DLoadConfig:
+    checkpoint: str = "checkpoints/i3d/rgb_imagenet.pt"  # pytorch-i3d state_dict or StyleGAN-V TorchScript
+    random_init: bool = False  # tests / smoke runs only (outputs say so)
+    model: I3DConfig = I3DConfig()
+    batch_size: int = 16
+    seed: int = 0  # random_init only
+
+
+@dataclasses.dataclass(frozen=True)
+class FvdConfig:
+    methods: tuple[PlanMethod, ...] = (PlanMethod(),)
+    demos: str = "outputs/demos/fvd"  # a2a collect dataset holding the seen and unseen tasks
+    seen_tasks: tuple[str, ...] = SEEN
+    unseen_tasks: tuple[str, ...] = UNSEEN
+    videos: int = 1000  # per set, spread evenly over its tasks
+    frames: int = 9  # per video: the real first frame + 8 generated
+    kinds: tuple[str, ...] = KINDS
+    batch_size: int = 8
+    codec: str = "animatediff"
+    sampler: SamplerConfig = SamplerConfig(guidance=None)
+    continued: ContinuedConfig = ContinuedConfig()
+    i3d: I3DLoadConfig = I3DLoadConfig()
+    strip_videos: int = 2
+    seed: int = 0
+    out_dir: str = "outputs/fvd"
+    resume: bool = True
+
+
+# --------------------------------------------------------------------------------- checks
+
+
+def validate(cfg: FvdConfig) -> None:
+    """ConfigError for bad values; FileNotFoundError for a missing I3D checkpoint (before any model work)."""
+    from a2a_jax.envs.metaworld.tasks import task_names
+
+    sets = {"seen": cfg.seen_tasks, "unseen": cfg.unseen_tasks}
+    for name, tasks in sets.items():
+        bad = [t for t in tasks if t not in task_names()]
+        if bad:
+            raise ConfigError(f"{name}_tasks: unknown task(s) {bad}; valid tasks: {task_names()}")
+    if not any(sets.values()):
+        raise ConfigError("seen_tasks and unseen_tasks are both empty")
+    unknown = [k for k in cfg.kinds if k not in KINDS]
+    if unknown or not cfg.kinds:
+        raise ConfigError(f"kinds must be a non-empty subset of {KINDS}, got {list(cfg.kinds)}")
+    names = [m.name for m in cfg.methods]
+    if not names or len(set(names)) != len(names) or any(m.mode == "oracle" for m in cfg.methods):
+        raise ConfigError(f"methods need distinct names and composition modes (no oracle), got {names}")
+    if cfg.videos < 2 or cfg.batch_size < 1 or cfg.frames < MIN_FRAMES:
+        raise ConfigError(f"need videos >= 2, batch_size >= 1 and frames >= {MIN_FRAMES} (I3D); got "
+                          f"{cfg.videos}, {cfg.batch_size}, {cfg.frames}")
+    missing = []
+    for m in cfg.methods:
+        comp = m.composition()
+        if comp.uses_small and not has_checkpoint(m.indomain):
+            missing.append(f"method {m.name!r} ({m.mode}): in-domain run {m.indomain!r} has no checkpoint")
+        large_ok = has_checkpoint(m.large) if m.large_kind == "indomain" else bool(m.large) and pathlib.Path(m.large).exists()
+        if (comp.uses_large or cfg.codec == "animatediff") and not large_ok:
+            missing.append(f"method {m.name!r} ({m.mode}): large model {m.large_kind} {m.large!r} not found")
+    if missing:
+        raise FileNotFoundError("fvd: missing checkpoints, nothing was run:\n  " + "\n  ".join(missing))
+    if not cfg.i3d.random_init and not pathlib.Path(cfg.i3d.checkpoint).is_file():
+        from ports.i3d import CHECKPOINT_HELP
+
+        raise FileNotFoundError(f"I3D checkpoint {cfg.i3d.checkpoint!r} does not exist. {CHECKPOINT_HELP}")
+
+
+# ------------------------------------------------------------------------------- real clips
+
+
+def split_counts(total: int, parts: int) -> list[int]:
+    """``total`` items over ``parts`` as evenly as possible (earlier parts take the remainder)."""
+    return [total // parts + (i < total % parts) for i in range(parts)]
+
+
+def real_clips(demos, tasks: Sequence[str], n: int, frames: int, seed: int) -> tuple[np.ndarray, list[str]]:
+    """``n`` uint8 clips (n, frames, H, W, 3) over ``tasks`` (evenly) from a ``Demos`` dataset's
+    successful episodes, and their task names; deterministic in ``seed``."""
+    from a2a_jax.data.loaders import video_clips
+
+    out, names = [], []
+    for task, count in zip(tasks, split_counts(n, len(tasks))):
+        if not count:
+            continue
+        batch = next(video_clips(demos.episodes([task], success_only=True), count, seed=seed, n_frames=frames))
+        out.append(batch["video"])
+        names += [task] * count
+    return np.concatenate(out), names
+
+
+# ------------------------------------------------------------------------------------ cells
+
+
+def _digest(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+class FeatureStore:
+    """``features/<name>.npz`` holding ``features`` and the ``digest`` of the settings that made them."""
+
+    def __init__(self, root: pathlib.Path, resume: bool):
+        self.root, self.resume = root / "features", resume
+
+    def get(self, name: str, digest: str) -> np.ndarray | None:
+        path = self.root / f"{name}.npz"
+        if not (self.resume and path.is_file()):
+            return None
+        with np.load(path, allow_pickle=False) as z:
+            return z["features"] if str(z["digest"].reshape(-1)[0]) == digest else None  # write_npz stores 1-d
+
+    def put(self, name: str, digest: str, features: np.ndarray) -> None:
+        from a2a_jax.data.format import write_npz
+
+        write_npz(self.root / f"{name}.npz", {"features": features, "digest": np.array(digest)})
+
+
+def generate_videos(gen: VideoGenerator, kind: str, clips: np.ndarray, tasks: Sequence[str], batch_size: int,
+                    key: jax.Array, log: Callable[[str], None] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+    """All of one set's videos for ``kind`` (freeform | continued), ``batch_size`` at a time (the
+    batch index folded into ``key``). Returns ``(videos, noised)`` (``noised`` for continued only)."""
+    videos, noised = [], []
+    t0 = time.perf_counter()
+    for i, start in enumerate(range(0, len(clips), batch_size)):
+        sl = slice(start, start + batch_size)
+        k = jax.random.fold_in(key, i)
+        if kind == "freeform":
+            videos.append(gen.free_form(clips[sl, 0], tasks[sl], k))
+        else:
+            den, noi = gen.continued(clips[sl], tasks[sl], k)
+            videos.append(den)
+            noised.append(noi)
+        if log is not None:
+            done = min(start + batch_size, len(clips))
+            log(f"{done}/{len(clips)} videos, {done / (time.perf_counter() - t0):.2f} videos/s")
+    return np.concatenate(videos), (np.concatenate(noised) if noised else None)
+
+
+def strip_image(noised: np.ndarray, result: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """(K, T, H, W, 3) each -> one uint8 picture: per clip three rows (noised input,
+    continued-denoising result, ground truth), frames left to right."""
+    rows = []
+    for n, r, g in zip(noised, result, truth):
+        rows += [np.concatenate(list(v), axis=1) for v in (n, r, g)]
+    return np.concatenate(rows, axis=0)
+
+
+# ------------------------------------------------------------------------------------ table
+
+
+def write_tables(table: dict, out: pathlib.Path, methods: Sequence[str], note: str = "") -> str:
+    """``table[kind][method][set] = FVD`` -> fvd.json, fvd.csv, fvd.md (paper layout); returns the markdown."""
+    from a2a_jax.data.format import atomic_file
+
+    sets = [s for s in ("seen", "unseen") if any(s in table[k].get(m, {}) for k in table for m in methods)]
+    md, csv = [], ["kind,set," + ",".join(methods)]
+    cell = lambda v: "" if v is None else f"{v:.1f}"
+    for kind, cols in table.items():
+        rows = [[f"{KIND_TITLES[kind]} (MetaWorld)", *methods]]
+        for s in sets:
+            values = [cols.get(m, {}).get(s) for m in methods]
+            rows.append([s.capitalize(), *map(cell, values)])
+            csv.append(f"{kind},{s}," + ",".join(map(cell, values)))
+        md.append(markdown_table(rows))
+    text = "\n\n".join(md) + (f"\n\n({note})" if note else "") + "\n"
+    for name, body in (("fvd.md", text), ("fvd.csv", "\n".join(csv) + "\n"),
+                       ("fvd.json", json.dumps({"fvd": table, "note": note}, indent=1) + "\n")):
+        with atomic_file(out / name) as f:
+            f.write(body.encode())
+    return text
+
+
+def load_i3d_features(cfg: I3DLoadConfig):
+    """The jitted I3D feature function of the configured checkpoint (or random weights)."""
+    if cfg.random_init:
+        model = I3D(cfg.model)
+        return feature_fn(model, init_i3d_params(model, jax.random.key(cfg.seed)))
+    from ports.i3d import load_i3d
+
+    return feature_fn(*load_i3d(cfg.checkpoint, cfg.model))
+
+
+def run_fvd(cfg: FvdConfig, log: Callable[[str], None] = print) -> dict:
+    """Every method x kind x set (see the module docstring); returns ``table[kind][method][set]``."""
+    validate(cfg)
+    from a2a_jax.data.loaders import Demos
+    from imageio.v2 import imwrite
+
+    out = pathlib.Path(cfg.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    store = FeatureStore(out, cfg.resume)
+    features = load_i3d_features(cfg.i3d)
+    note = RANDOM_I3D_NOTE if cfg.i3d.random_init else ""
+    demos = Demos(cfg.demos)
+    sets = {s: tasks for s, tasks in (("seen", cfg.seen_tasks), ("unseen", cfg.unseen_tasks)) if tasks}
+    base = {"demos": cfg.demos, "videos": cfg.videos, "frames": cfg.frames, "seed": cfg.seed,
+            "i3d": to_dict(cfg.i3d), "tasks": {s: list(t) for s, t in sets.items()}}
+    real, real_feats = {}, {}
+    for s, tasks in sets.items():
+        real[s] = real_clips(demos, tasks, cfg.videos, cfg.frames, cfg.seed)
+        digest = _digest(base)
+        real_feats[s] = store.get(f"real_{s}", digest)
+        if real_feats[s] is None:
+            real_feats[s] = extract_features(features, real[s][0], cfg.i3d.batch_size)
+            store.put(f"real_{s}", digest, real_feats[s])
+        log(f"[fvd] real {s}: {len(real[s][1])} clips of {cfg.frames} frames over {list(tasks)}")
+    table = {k: {} for k in cfg.kinds}
+    for method in cfg.methods:
+        gen = None
+        for kind in cfg.kinds:
+            for s in sets:
+                digest = _digest({**base, "method": to_dict(method), "kind": kind, "codec": cfg.codec,
+                                  "sampler": to_dict(cfg.sampler), "continued": to_dict(cfg.continued)})
+                name = f"{kind}_{method.name}_{s}"
+                feats = store.get(name, digest)
+                if feats is None:
+                    if gen is None:
+                        gen = VideoGenerator(method.composition(), *_models(cfg, method), cfg.sampler, cfg.continued)
+                        if gen.clip_frames != cfg.frames:
+                            raise ConfigError(f"method {method.name!r} makes {gen.clip_frames}-frame videos "
+                                              f"(1 real + {gen.clip_frames - 1}), frames={cfg.frames}")
+                    clips, tasks = real[s]
+                    key = jax.random.fold_in(jax.random.key(cfg.seed), KINDS.index(kind))
+                    videos, noised = generate_videos(gen, kind, clips, tasks, cfg.batch_size, key,
+                                                     lambda m: log(f"[fvd] {method.name} {kind} {s}: {m}"))
+                    feats = extract_features(features, videos, cfg.i3d.batch_size)
+                    store.put(name, digest, feats)
+                    if noised is not None and cfg.strip_videos > 0:
+                        k = cfg.strip_videos
+                        (out / "strips").mkdir(exist_ok=True)
+                        imwrite(out / "strips" / f"{method.name}_{s}.png", strip_image(noised[:k], videos[:k], clips[:k]))
+                score = fvd_from_features(real_feats[s], feats)
+                table[kind].setdefault(method.name, {})[s] = score
+                log(f"[fvd] {method.name} {kind} {s}: FVD {score:.2f}")
+        write_tables(table, out, [m.name for m in cfg.methods], note)
+    log(write_tables(table, out, [m.name for m in cfg.methods], note))
+    return table
+
+
+def _models(cfg: FvdConfig, method: PlanMethod):
+    """(small, large, codec) of a method, loaded as eval-plan loads them."""
+    from a2a_jax.eval.plan import EvalPlanConfig
+
+    models = load_method(EvalPlanConfig(methods=(method,), codec=cfg.codec), method)
+    return models.get("small"), models.get("large"), models["codec"]
+
+
+def cli_fvd(overrides: Sequence[str]) -> int:
+    """``a2a fvd [config=NAME_OR_PATH] [key=value ...]`` (default config: fvd)."""
+    run_fvd(load_cli_config(FvdConfig, "fvd", overrides))
+    return 0
