@@ -1,5 +1,5 @@
-# Tiny direct finetuning for tests and CPU smoke runs: a tiny random AnimateDiff built under out_dir,
-# 16 px demos (e.g. a2a quickstart render.height=16 ...), a few steps.
+# Tiny direct finetuning for tests and CPU smoke runs: a tiny random AnimateDiff built under out_dir
+# (VAE factor 2), the quickstart's demos (a2a quickstart), a few steps.
 animatediff:
   device: cpu
 tiny_model: true

@@ -154,7 +154,7 @@ def _step_rngs(seed: int, step: int) -> tuple[np.random.Generator, torch.Generat
     return rng, torch.Generator().manual_seed(int(rng.integers(2**62)))
 
 
-def _autocast(device: torch.device, precision: str):
+def autocast_for(device: torch.device, precision: str):
     if precision == "float32":
         return contextlib.nullcontext()
     return torch.autocast(device.type, dtype=DTYPES[precision])
@@ -202,7 +202,7 @@ def train_loop(tag: str, cfg, run_dir: pathlib.Path, latest: int | None, modules
     try:
         for step in range(start + 1, cfg.steps + 1):
             opt.zero_grad(set_to_none=True)
-            with _autocast(device, cfg.precision):
+            with autocast_for(device, cfg.precision):
                 loss = loss_at(step)
             value = float(loss.detach())
             if not math.isfinite(value):
@@ -337,7 +337,11 @@ def finetune(cfg: FinetuneConfig) -> TrainRun:
     cache = pathlib.Path(cfg.data.cache) if cfg.data.cache else run_dir / "latents.npz"
     if not cache.exists():
         Demos(cfg.data.demos)  # a missing or incomplete dataset fails here, before the model loads
-    ad = load_animatediff(animatediff_config(cfg, run_dir))
+    ad_cfg = animatediff_config(cfg, run_dir)
+    if ad_cfg.lcm_lora or ad_cfg.dreambooth:
+        raise ConfigError("finetuning trains the plain motion modules: drop animatediff.lcm_lora / "
+                          f"animatediff.dreambooth (got {ad_cfg.lcm_lora!r}, {ad_cfg.dreambooth!r})")
+    ad = load_animatediff(dataclasses.replace(ad_cfg, controlnet=""))  # SparseCtrl is not trained here
     unet = ad.pipeline.unet
     unet.freeze_unet2d_params()
     trainable = [n for n, p in unet.named_parameters() if p.requires_grad]

@@ -277,6 +277,8 @@ def test_bad_input_is_named(world, finetuned, tmp_path):
         adaptation.finetune(ft_config(world, tmp_path / "e", **{"animatediff.base": '""'}))
     with pytest.raises(ConfigError, match=r"unknown animatediff key\(s\) \['basee'\]"):
         adaptation.finetune(ft_config(world, tmp_path / "f", **{"animatediff.basee": "x"}))
+    with pytest.raises(ConfigError, match="drop animatediff.lcm_lora"):
+        adaptation.finetune(ft_config(world, tmp_path / "j", **{"animatediff.lcm_lora": "lcm.safetensors"}))
     with pytest.raises(ConfigError, match="precision must be one of"):
         adaptation.finetune(ft_config(world, tmp_path / "g", precision="float8"))
     small = LatentClips(np.zeros((2, 3, 8, 8, 4), np.float32), np.zeros((2, 77, 32), np.float32), ("a", "b"))
