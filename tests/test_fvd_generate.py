@@ -241,3 +241,30 @@ def test_a2a_fvd_names_a_missing_i3d_checkpoint(fvd_setup):
     with pytest.raises(FileNotFoundError, match=r"I3D checkpoint .*no/i3d_torchscript.pt.* does not exist"):
         run_fvd(cfg)
     assert not (root / "out2").exists()
+
+
+def test_a2a_fvd_through_the_tiny_animatediff_port(fvd_setup, tmp_path):
+    """ipa with the real port (tiny SD 1.5 + MotionAdapter + SparseCtrl saved and loaded from disk):
+    torch UNet over DLPack, the SD VAE as codec, frame 0 conditioned through the ControlNet."""
+    pytest.importorskip("diffusers")
+    torch = pytest.importorskip("torch")
+    torch.set_num_threads(1)
+    import yaml
+
+    from a2a_jax.eval.video_quality import FvdConfig, run_fvd
+    from ports.animatediff import build_tiny_animatediff
+
+    root, _ = fvd_setup
+    fields = build_tiny_animatediff(tmp_path / "ad", controlnet=True)
+    large = tmp_path / "animatediff.yaml"
+    large.write_text(yaml.safe_dump({**fields, "dtype": "float32", "device": "cpu", "latent_size": 8, "num_frames": 9}))
+    write_demos(tmp_path / "demos", ("reach",), size=16)  # the tiny VAE's factor is 2: 16 px -> 8x8 latents
+    cfg = load_config(FvdConfig, "fvd_tiny", [
+        f"demos={tmp_path / 'demos'}", f"out_dir={tmp_path / 'out'}", "seen_tasks=[reach]", "unseen_tasks=[]",
+        "codec=animatediff", "videos=2",
+        "methods=[{name: ipa, mode: ipa, indomain: %s, large: %s}]" % (root / "indomain", large)])
+    table = run_fvd(cfg, log=lambda m: None)
+    for kind in ("freeform", "continued"):
+        assert set(table[kind]["ipa"]) == {"seen"} and np.isfinite(table[kind]["ipa"]["seen"])
+    strip = __import__("imageio").v2.imread(tmp_path / "out" / "strips" / "ipa_seen.png")
+    assert strip.shape == (2 * 3 * 16, 9 * 16, 3)
