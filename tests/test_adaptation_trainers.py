@@ -32,6 +32,7 @@ from ports.animatediff import (  # noqa: E402
     animatediff_cond,
     animatediff_score_model,
     build_tiny_animatediff,
+    encode_prompts,
     load_animatediff,
     load_stable_diffusion,
 )
@@ -203,12 +204,13 @@ def test_dreambooth_lora_reloads_as_trained_changes_animatediff_and_scale_zero_i
                                                 dtype="float32", device="cpu", num_frames=3, latent_size=8, **kw))
         fn, _ = composed_eps_fn(CompositionConfig("dreambooth"), None, animatediff_score_model(ad))
         xj = jax.random.normal(jax.random.key(1), (1, 3, 8, 8, 4))
-        return np.asarray(fn(xj, jnp.array([400], jnp.int32), {"large": animatediff_cond(ad, prompt)}))
+        return ad, np.asarray(fn(xj, jnp.array([400], jnp.int32), {"large": animatediff_cond(ad, prompt)}))
 
-    plain, lora, off = composed(), composed(dreambooth=str(run.output)), composed(dreambooth=str(run.output),
-                                                                                 dreambooth_scale=0.0)
+    (_, plain), (ad_lora, lora) = composed(), composed(dreambooth=str(run.output))
+    _, off = composed(dreambooth=str(run.output), dreambooth_scale=0.0)
     assert np.abs(lora - plain).max() > 1e-4
     np.testing.assert_array_equal(off, plain)
+    torch.testing.assert_close(encode_prompts(ad_lora, prompt)[0], e_tr[:1], rtol=1e-5, atol=1e-6)  # text LoRA too
 
 
 # ------------------------------------------------------------------------------ resume, NaN, bad input
