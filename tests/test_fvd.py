@@ -177,3 +177,20 @@ def test_fvd_is_zero_on_itself_and_grows_with_noise():
     # another draw of the same distribution is closer than the most noised set
     other = fvd_from_features(feats, extract_features(fn, _blob_videos(32, seed=5), batch_size=16))
     assert 0 < other < scores[-1]
+
+
+@pytest.mark.slow
+def test_published_size_i3d_converts_exactly(tmp_path):
+    """The full network (224 px, published widths, 400 logits) on 16-frame videos, as FVD runs it."""
+    torch = pytest.importorskip("torch")
+    from ports.i3d import load_i3d, torch_i3d
+
+    ref = torch_i3d(I3DConfig(), seed=0)
+    torch.save(ref.state_dict(), tmp_path / "rgb_imagenet.pt")
+    model, params = load_i3d(tmp_path / "rgb_imagenet.pt")
+    arrays = {k: v for k, v in ref.state_dict().items() if not k.endswith("num_batches_tracked")}
+    assert sum(p.size for p in jax.tree.leaves(params)) == sum(v.numel() for v in arrays.values())  # every array placed
+    x = np.random.default_rng(5).uniform(-1, 1, (2, 16, 224, 224, 3)).astype(np.float32)
+    want = _torch_features(ref, x)
+    got = np.asarray(jax.jit(model.apply)({"params": params}, jnp.asarray(x)))
+    np.testing.assert_allclose(got, want, atol=1e-4 * np.abs(want).max(), rtol=1e-4)
