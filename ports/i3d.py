@@ -34,9 +34,8 @@ CHECKPOINT_HELP = (
 
 
 def _torch():
-    import torch
+    import torch  # ports/__init__ chose passive OpenMP waiting before this import
 
-    torch.set_num_threads(1)  # the default 2 threads spin ~30x slower on small ops (facts.md)
     return torch
 
 

@@ -24,7 +24,6 @@ def read_state_dict(folder: str | pathlib.Path) -> dict[str, np.ndarray]:
         raise FileNotFoundError(f"no VC-1 checkpoint at {str(path)!r} (expected {CHECKPOINT_FILE} in {str(folder)!r})")
     import torch
 
-    torch.set_num_threads(1)
     raw = torch.load(path, map_location="cpu", weights_only=True)
     raw = raw.get("model", raw) if isinstance(raw, dict) else raw
     out = {}
