@@ -4,6 +4,7 @@ projected wall time of one 700k-step MetaWorld run.
 
     python bench/bench_tdmpc.py --tiny     # CPU: point mass, tiny TD-MPC, tiny AnimateDiff
     python bench/bench_tdmpc.py            # GPU: door-open (MJX), paper TD-MPC, AnimateDiff size
+    python bench/bench_tdmpc.py --skip-tdmpc --rewards ipa --envs 8     # one loop cell
 
 Full size = the paper's MetaWorld TD-MPC (configs/tdmpc_metaworld.yaml: 512 samples, 64 elites,
 6 iterations, horizon 5, latent 50, batch 512) and SD 1.5 + motion adapter v1-5-2 (1,312.73M
@@ -16,7 +17,8 @@ Tables:
    call, as the loop runs them), and ``plan+update steps/s`` = agent steps per second of the two
    at one update per agent step, next to the published torch figures: TD-MPC2 ~1M steps/day
    before ``torch.compile`` (11.6 steps/s) and ~1.5 h per 1M steps compiled (185 steps/s), RTX 3090.
-2. The whole loop (``supervise.train_run``, reward = TADPoLe vanilla / ipa, or ground truth):
+2. The whole loop (``supervise.train_run``, reward = TADPoLe vanilla / ipa, or ground truth; planning
+   at the full horizon 5, no seed phase):
    agent steps/s per round after a warm-up round, and the projected hours of 700k agent steps
    (= 1.4M MetaWorld env steps) including the 35 evaluations of 30 episodes.
 """
@@ -132,7 +134,7 @@ def time_loop(cfg: SuperviseConfig, task: str, source, rounds: int) -> tuple[flo
     from a2a_jax.rl.supervise import evaluate
 
     cfg = dataclasses.replace(cfg, train_steps=rounds * cfg.steps_per_round, ckpt_every=10**6, gif_episodes=0,
-                              tdmpc=dataclasses.replace(cfg.tdmpc, seed_steps=0))
+                              tdmpc=dataclasses.replace(cfg.tdmpc, seed_steps=0, horizon_init=cfg.tdmpc.horizon))
     with tempfile.TemporaryDirectory() as tmp:
         res = train_run(cfg, task, 0, pathlib.Path(tmp) / "run", source)
         rows = [json.loads(x) for x in (res.run_dir / "metrics.jsonl").read_text().splitlines()]
@@ -153,14 +155,16 @@ def main() -> None:
     p.add_argument("--rounds", type=int, default=2, help="loop rounds timed (the first is warm-up)")
     p.add_argument("--dtype", default=None, help="AnimateDiff dtype (default float16; tiny float32)")
     p.add_argument("--skip-loop", action="store_true", help="TD-MPC table only")
+    p.add_argument("--skip-tdmpc", action="store_true", help="whole-loop table only")
     args = p.parse_args()
     if not args.tiny:
         print(f"devices: {jax.devices()}")
     base = load_config(SuperviseConfig, "tdmpc_tiny" if args.tiny else "tdmpc_metaworld")
     t_cfg = tdmpc.TDMPCConfig() if not args.tiny else base.tdmpc
-    print("## TD-MPC plan and update (MetaWorld sizes: obs 39, action 4)\n")
-    print(time_tdmpc(t_cfg, [1, 4] if args.tiny else [1, 8, 32, 128], 4_000 if args.tiny else PAPER_STEPS,
-                     50 if args.tiny else 200, 2 if args.tiny else 5))
+    if not args.skip_tdmpc:
+        print("## TD-MPC plan and update (MetaWorld sizes: obs 39, action 4)\n")
+        print(time_tdmpc(t_cfg, [1, 4] if args.tiny else [1, 8, 32, 128], 4_000 if args.tiny else PAPER_STEPS,
+                         50 if args.tiny else 200, 2 if args.tiny else 5))
     if args.skip_loop:
         return
     task = args.task or ("pointmass" if args.tiny else "door-open")

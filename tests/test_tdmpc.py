@@ -120,7 +120,7 @@ def test_tadpole_rewards_enter_the_replay_buffer(tmp_path):
     """A TADPoLe run on the point mass with a fake ε model and a pooling frame encoder: the
     buffer holds exactly the rewards of the recorded episodes' windows (not the env's reward)."""
     from a2a_jax.diffusion.schedule import make_schedule
-    from a2a_jax.rewards.tadpole import RewardModel, episode_rewards
+    from a2a_jax.rewards.tadpole import RewardModel, episode_rewards, resolve_noise_level
     from a2a_jax.rl.supervise import RewardSource, _frame_fn
 
     def encode(frames):  # (B, 16, 16, 3) uint8 -> (B, 4, 4, 4)
@@ -144,7 +144,15 @@ def test_tadpole_rewards_enter_the_replay_buffer(tmp_path):
     ep = run_episodes(env, told, res.agent.params, k_ep, n_envs=4, length=50, repeat=1, step=0, eval_mode=False,
                       random_actions=True, frame_fn=_frame_fn(env, source, cfg))
     assert ep["latents"].shape == (4, 51, 4, 4, 4)
-    want = episode_rewards(model, cfg.reward.tadpole, ep["latents"], ep["success"], k_reward)
+    tad = resolve_noise_level(cfg.reward.tadpole, "pointmass", cfg.reward.composition.mode)
+    assert tad.noise_level == 700
+    want = episode_rewards(model, tad, ep["latents"], ep["success"], k_reward)
     got = np.asarray(res.replay.reward[:200]).reshape(4, 50)
     np.testing.assert_allclose(got, np.asarray(want), rtol=1e-6)
     assert not np.allclose(got, np.asarray(ep["reward"]))
+
+
+def test_too_small_buffer_for_the_batch_is_refused(tmp_path):
+    cfg = load_config(SuperviseConfig, "tdmpc_tiny", ["train_steps=200", "tdmpc.seed_steps=200", "tdmpc.batch_size=512"])
+    with pytest.raises(ValueError, match="fewer than batch_size 512"):
+        train_run(cfg, "pointmass", 0, tmp_path / "small")

@@ -5,7 +5,7 @@ jitted ``step(State, action)``, un-jitted ``step_batched`` (for use inside jit),
 config)``; ``State`` has ``obs`` (B, D), ``reward`` (B,), ``truncated`` (B,) and, where the task
 defines it, ``success`` (B,).
 
-Names: ``pointmass`` (a2a_jax.envs.pointmass), ``dmc-<domain>-<task>`` (a2a_jax.envs.dmc), any
+Names: ``pointmass`` (a2a_jax.envs.pointmass), ``dmc-<domain>-<task>`` (a2a_jax.envs.dmc.env), any
 other name a MetaWorld task (``door-open`` or ``metaworld-door-open``).
 """
 
@@ -32,7 +32,7 @@ def make_task_env(task: str):
         return make_env()
     if domain == "dmc":
         try:
-            from a2a_jax.envs.dmc import make_env
+            from a2a_jax.envs.dmc.env import make_env
         except ImportError as e:
             raise ValueError(f"task {task!r} needs the MJX DMC envs (a2a_jax.envs.dmc), not importable here: {e}") from e
         return make_env(task)

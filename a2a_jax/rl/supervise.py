@@ -242,7 +242,7 @@ def train_run(cfg: SuperviseConfig, task: str, seed: int, run_dir: pathlib.Path,
     metrics_path, eval_path = run_dir / "metrics.jsonl", run_dir / "eval.jsonl"
     if latest is not None:
         saved = load_config(SuperviseConfig, run_dir / "config.yaml")
-        for name in ("tdmpc", "reward", "n_envs", "episode_length", "action_repeat", "max_buffer_size"):
+        for name in ("tdmpc", "reward", "n_envs", "episode_length", "action_repeat", "max_buffer_size", "train_steps"):
             if getattr(saved, name) != getattr(cfg, name):
                 raise ConfigError(f"cannot resume {run_dir}: {name} was {getattr(saved, name)!r}, now {getattr(cfg, name)!r}")
         target = {"agent": agent, "replay": replay, "progress": progress}
@@ -282,6 +282,11 @@ def train_run(cfg: SuperviseConfig, task: str, seed: int, run_dir: pathlib.Path,
             collected = step + per_round
             metrics: dict[str, Any] = {}
             if collected >= cfg.tdmpc.seed_steps:
+                sampleable = collected - (collected // cfg.episode_length) * cfg.tdmpc.horizon
+                if sampleable < cfg.tdmpc.batch_size:
+                    raise ValueError(f"only {sampleable} replay rows can start a {cfg.tdmpc.horizon}-step sub-trajectory "
+                                     f"at agent step {collected}, fewer than batch_size {cfg.tdmpc.batch_size}: raise "
+                                     "tdmpc.seed_steps or lower tdmpc.batch_size")
                 while updates < collected:
                     agent, replay, metrics = tdmpc.update(told, agent, replay, jax.random.fold_in(k_update, updates),
                                                           num_updates=per_round)
