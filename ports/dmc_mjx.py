@@ -11,8 +11,8 @@ What changes, all on the collision side (and solver budget):
 * humanoid: every suite pair stays (161; excluding even the rare intra-limb ones, e.g.
   thigh-foot in a deep knee bend, measurably changed rollouts). Touch/force/torque/IMU
   sensors, which neither its observation nor its reward reads, are dropped (MJX evaluates
-  every sensor each step). MJX's per-group caps (mujoco_playground's idiom for HumanoidWalk)
-  bound the candidate pairs evaluated and the contact slots.
+  every sensor each step). MJX's contact cap (mujoco_playground's idiom for HumanoidWalk)
+  bounds the contact slots; its broad-phase pair cap is available but off by default.
 * dog: the 42 teeth ellipsoids stop colliding (they only matter for biting the ball, and MJX
   has no ellipsoid-box test); the two other ellipsoids (torso, skull) and the boxes of head,
   jaw and shoulder blades become capsules along their longest semi-axis (radius: geometric
@@ -57,8 +57,8 @@ class ConvertOptions:
     # MJX caps (ignored by CPU MuJoCo): per collision-function group keep the max_geom_pairs
     # nearest candidate pairs (planes exempt), per condim the max_contact_points deepest
     # contacts; -1 keeps all.
-    max_geom_pairs: int = 8
-    max_contact_points: int = 16
+    max_geom_pairs: int = -1
+    max_contact_points: int = 32
 
 
 @dataclasses.dataclass(frozen=True)
@@ -139,7 +139,8 @@ def convert(domain: str, options: ConvertOptions = ConvertOptions()) -> tuple[mu
     original = mujoco.MjModel.from_xml_string(xml, assets)
     spec = mujoco.MjSpec.from_string(xml, include={k: v for k, v in assets.items() if k.endswith(".xml")},
                                      assets={k: v for k, v in assets.items() if not k.endswith(".xml")})
-    report: dict = {"ellipsoid->capsule": [], "box->capsule": [], "collision off": [], "sensors dropped": [], "excluded body pairs": 0}
+    report: dict = {"ellipsoid->capsule": [], "box->capsule": [], "collision off": [], "sensors dropped": [],
+                    "excluded body pairs": 0}
     for g, geom in enumerate(spec.geoms):
         if not (original.geom_contype[g] or original.geom_conaffinity[g]):
             continue

@@ -1,8 +1,9 @@
 """DMC humanoid / dog in MJX against dm_control (rewards, observations, resets, dynamics).
 
-The MJX tests compile one reset and one step program per domain (minutes on a 2-core CPU on
-the first run; the XLA cache under ~/.cache/a2a_jax/xla keeps them for later runs) and share
-them through module-scoped fixtures.
+The MJX tests compile one reset and one step program per domain and share them through
+module-scoped fixtures (humanoid: ~3 min on a busy 2-core CPU on the first run; the XLA cache
+under ~/.cache/a2a_jax/xla keeps them for later runs). The dog's MJX programs take 4-15 min to
+compile on that CPU, so its end-to-end tests are marked slow (``-m slow``).
 """
 
 from __future__ import annotations
@@ -196,6 +197,7 @@ def test_humanoid_mjx_tracks_cpu_mujoco(humanoid_rollout):
     assert errors.max() < 1e-3, errors
 
 
+@pytest.mark.slow
 def test_dog_reset_is_dm_controls(dog_rollout):
     env, states, _ = dog_rollout
     d = states[0].data
@@ -209,6 +211,7 @@ def test_dog_reset_is_dm_controls(dog_rollout):
     assert moving.all() and np.count_nonzero(d.qvel[:, [2, 3, 4]]) == 0
 
 
+@pytest.mark.slow
 def test_dog_mjx_obs_and_reward_factors_equal_dm_control(dog_rollout):
     """Position/velocity parts of the dog's observation and its non-contact reward factors equal
     dm_control's at MJX's states; touch, force and accelerometer readings depend on the contact
@@ -235,6 +238,7 @@ def test_dog_mjx_obs_and_reward_factors_equal_dm_control(dog_rollout):
                                        [torso, pelvis, np.prod(upright), forward], **TOL)
 
 
+@pytest.mark.slow
 def test_dog_mjx_tracks_cpu_mujoco(dog_rollout):
     errors = _cpu_track(*dog_rollout)
     assert errors.max() < 1e-3, errors

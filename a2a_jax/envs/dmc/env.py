@@ -39,8 +39,12 @@ class DmcPhysicsConfig:
 
     solver_iterations: int = 10  # Newton; 4 leaves humanoid impacts unconverged (measured)
     ls_iterations: int = 10
-    max_geom_pairs: int = 8  # per collision-function group, nearest candidates; -1: all
-    max_contact_points: int = 16  # per condim group, deepest contacts; -1: all
+    # MJX caps. max_geom_pairs (per collision-function group, nearest by bounding sphere; -1:
+    # all) stays off: the big trunk/limb spheres always overlap and crowd out real contacts.
+    # max_contact_points keeps the deepest contacts per condim group (a dog touching down on
+    # four paws has 18 floor contacts).
+    max_geom_pairs: int = -1
+    max_contact_points: int = 32
 
 
 @dataclasses.dataclass(frozen=True)
