@@ -1,4 +1,5 @@
-# a2a demo: a scripted-expert rollout of one MetaWorld task, rendered to GIF/MP4.
+# a2a demo: a scripted-expert rollout of one MetaWorld task (or random/zero actions in a dmc-*
+# task), rendered to GIF/MP4.
 task: drawer-open
 n_envs: 1          # rollouts rendered side by side
 steps: 120         # env steps (metaworld allows 500)
@@ -19,3 +20,12 @@ physics:
   max_geom_pairs: -1
   max_contact_points: 32
   max_mesh_vertices: 64
+dmc_policy: random    # dmc-* tasks: random | zero
+dmc_render:           # dmc-* tasks (camera "": dm_control camera 0, the TADPoLe tracking view)
+  height: 480
+  width: 480
+  camera: ""
+  camera_pos: null
+  fast: false
+  flip_vertical: false
+  natural_look: false  # procedural sky + grass instead of the suite's checker floor

@@ -1,5 +1,6 @@
 """``a2a demo``: roll the JAX scripted expert of a MetaWorld task in MJX, render it, save a
-GIF/MP4 and print whether (and when) each rollout succeeded."""
+GIF/MP4 and print whether (and when) each rollout succeeded. ``task=dmc-...`` rolls a DMC
+humanoid/dog task under random or zero actions instead and prints its dm_control return."""
 
 from __future__ import annotations
 
@@ -26,6 +27,9 @@ class DemoConfig:
     fps: int = 20
     render: RenderConfig = RenderConfig()
     physics: PhysicsConfig = PhysicsConfig()
+    # dmc-* tasks: "random" or "zero" actions; their view (camera "": the TADPoLe tracking camera)
+    dmc_policy: str = "random"
+    dmc_render: RenderConfig = RenderConfig(480, 480, camera="", camera_pos=None, flip_vertical=False)
 
 
 def render_trace(env, state0, trace, config: RenderConfig) -> np.ndarray:
@@ -52,7 +56,35 @@ def write_video(path: str, frames: np.ndarray, fps: int) -> None:
         raise ValueError(f"out must end in .gif or .mp4, got {path!r}")
 
 
+def run_dmc_demo(cfg: DemoConfig) -> np.ndarray:
+    """Returns the (B,) undiscounted returns of the rollouts."""
+    from a2a_jax.envs.dmc.env import RENDER_CAMERA, make_env as make_dmc_env, random_policy, rollout, zero_policy
+
+    policies = {"random": random_policy, "zero": zero_policy}
+    if cfg.dmc_policy not in policies:
+        raise ValueError(f"dmc_policy must be one of {sorted(policies)}, got {cfg.dmc_policy!r}")
+    env = make_dmc_env(cfg.task)
+    render = dataclasses.replace(cfg.dmc_render, camera=cfg.dmc_render.camera or RENDER_CAMERA[env.domain])
+    key_reset, key_policy = jax.random.split(jax.random.PRNGKey(cfg.seed))
+    t0 = time.time()
+    print(f"[demo] {cfg.task}: compiling and rolling out {cfg.n_envs} env(s) x {cfg.steps} steps of "
+          f"{cfg.dmc_policy} actions (first run compiles MJX: minutes on CPU)", flush=True)
+    state0 = env.reset(key_reset, cfg.n_envs)
+    _, trace = rollout(env, policies[cfg.dmc_policy], state0, key_policy, cfg.steps)
+    print(f"[demo] simulated in {time.time() - t0:.1f}s; rendering", flush=True)
+    qpos = np.concatenate([np.asarray(state0.data.qpos)[None], np.asarray(trace["qpos"])])
+    frames = np.stack([env.render_qpos(q, render) for q in qpos])  # (T+1, B, H, W, 3)
+    write_video(cfg.out, np.concatenate(list(frames.transpose(1, 0, 2, 3, 4)), axis=2), cfg.fps)
+    returns = np.asarray(trace["reward"]).sum(0)
+    for i, ret in enumerate(returns):
+        print(f"[demo] env {i}: return {ret:.2f} over {cfg.steps} steps")
+    print(f"[demo] video: {cfg.out}")
+    return returns
+
+
 def run_demo(cfg: DemoConfig) -> np.ndarray:
+    if cfg.task.startswith("dmc-"):
+        return run_dmc_demo(cfg)
     env = make_env(MetaWorldConfig(task=cfg.task, physics=cfg.physics))
     key = jax.random.PRNGKey(cfg.seed)
     t0 = time.time()
