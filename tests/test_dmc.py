@@ -8,6 +8,7 @@ compile on that CPU, so its end-to-end tests are marked slow (``-m slow``).
 
 from __future__ import annotations
 
+import dataclasses
 import types
 
 import numpy as np
@@ -118,6 +119,26 @@ def test_bad_task_names_and_action_shapes():
         env.step_batched(state, jnp.zeros((3, 17)))
     with pytest.raises(ValueError, match=r"\(3, 21\).*\(21,\)"):
         env.step_batched(state, jnp.zeros(21))
+
+
+@pytest.mark.parametrize("task", ["dmc-humanoid-walk", "dmc-dog-walk"])
+def test_render_equals_dm_control_camera_0_and_natural_look_is_grass(task):
+    """Frames equal dm_control's ``physics.render(camera_id=0)`` pixel for pixel (the tracking
+    camera Video-TADPoLe renders); the natural look turns the floor green."""
+    from ports.render import RenderConfig
+
+    env = make_env(task)
+    ref = dmc_ref.make_reference_env(task, seed=2)
+    ref.reset()
+    for a in np.random.default_rng(0).uniform(-1, 1, (5, env.action_dim)):
+        ref.step(a)
+    qpos = ref.physics.data.qpos[None]
+    view = dataclasses.replace(env.default_render_config(), height=64, width=64)
+    np.testing.assert_array_equal(env.render_qpos(qpos, view)[0], ref.physics.render(64, 64, camera_id=0))
+    natural = env.render_qpos(qpos, dataclasses.replace(view, natural_look=True))[0].astype(int)
+    floor = natural[40:]  # lower part of the frame: ground
+    green = (floor[..., 1] > floor[..., 0] + 20) & (floor[..., 1] > floor[..., 2] + 20)
+    assert green.mean() > 0.5
 
 
 # ---- MJX end to end ----
