@@ -58,6 +58,9 @@ UNTRAINED_NOTE = (
 )
 
 
+VAE_FACTOR = 8  # as SD's VAE: 64 px frames -> 8x8 latents
+
+
 def _say(msg: str) -> None:
     print(f"[quickstart] {msg}", flush=True)
 
@@ -83,9 +86,9 @@ def run_quickstart(cfg: QuickstartConfig) -> dict:
     ad_yaml = out / "animatediff.yaml"
     if not ad_yaml.exists():
         _say("2/4 building a tiny AnimateDiff (random weights) + SparseCtrl from config")
-        paths = build_tiny_animatediff(out / "tiny_animatediff", controlnet=True)
+        paths = build_tiny_animatediff(out / "tiny_animatediff", controlnet=True, vae_factor=VAE_FACTOR)
         ad_fields = {**paths, "dtype": "float32", "device": "cpu", "num_frames": ind.model.frames + 1,
-                     "latent_size": cfg.render.height // 2}  # the tiny VAE downsamples by 2
+                     "latent_size": cfg.render.height // VAE_FACTOR}
         ad_yaml.write_text(yaml.safe_dump(ad_fields))
     ad = load_animatediff(load_config(AnimateDiffConfig, ad_yaml))
 

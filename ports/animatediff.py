@@ -508,13 +508,14 @@ def _randomise_zero_init(module: torch.nn.Module, generator: torch.Generator, st
 
 def build_tiny_animatediff(
     folder: str | os.PathLike, *, assembled: bool = False, controlnet: bool = False, lcm_lora: bool = False,
-    seed: int = 0, channels: tuple[int, int] = (32, 64), adapter: dict | None = None,
+    seed: int = 0, channels: tuple[int, int] = (32, 64), adapter: dict | None = None, vae_factor: int = 2,
 ) -> dict[str, str]:
     """Writes a tiny SD-1.5-layout checkpoint (+ MotionAdapter, optional SparseCtrl and LoRA) with
     ``save_pretrained``; returns the AnimateDiffConfig fields that point at it.
 
     UNet2D block channels (32, 64) + MotionAdapter -> a 1.77M-parameter UNetMotionModel; the VAE
-    has 2 blocks (factor 2); CLIP text 2 layers of width 32 with the real CLIP tokenizer.
+    downsamples by ``vae_factor`` (2, 4 or 8; SD's is 8: 64 px frames -> 8x8 latents, cheap enough
+    for CPU planning); CLIP text 2 layers of width 32 with the real CLIP tokenizer.
     ``assembled=True`` writes one AnimateDiffPipeline folder (unet/ is a UNetMotionModel).
     ``adapter``: MotionAdapter config overrides (e.g. ``motion_transformer_layers_per_block``).
     """
@@ -540,8 +541,12 @@ def build_tiny_animatediff(
                                 up_block_types=("UpBlock2D", "CrossAttnUpBlock2D"), **unet_kw)
     adapter = MotionAdapter(**{**dict(block_out_channels=channels, motion_layers_per_block=2, motion_num_attention_heads=4,
                                       motion_norm_num_groups=32, motion_max_seq_length=32), **(adapter or {})})
-    vae = AutoencoderKL(block_out_channels=(32, 64), down_block_types=("DownEncoderBlock2D",) * 2,
-                        up_block_types=("UpDecoderBlock2D",) * 2, latent_channels=4, norm_num_groups=32, sample_size=16)
+    vae_blocks = {2: 2, 4: 3, 8: 4}.get(vae_factor)
+    if vae_blocks is None:
+        raise ValueError(f"vae_factor must be 2, 4 or 8, got {vae_factor}")
+    vae = AutoencoderKL(block_out_channels=(32, 64, 64, 64)[:vae_blocks], down_block_types=("DownEncoderBlock2D",) * vae_blocks,
+                        up_block_types=("UpDecoderBlock2D",) * vae_blocks, latent_channels=4, norm_num_groups=32,
+                        sample_size=16)
     text = CLIPTextModel(CLIPTextConfig(hidden_size=width, intermediate_size=64, num_hidden_layers=2,
                                         num_attention_heads=4, vocab_size=49408, max_position_embeddings=77))
     scheduler = DDIMScheduler(beta_start=0.00085, beta_end=0.012, beta_schedule="scaled_linear", clip_sample=False,
