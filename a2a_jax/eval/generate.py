@@ -27,10 +27,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from a2a_jax.composition import CompositionConfig, composed_eps_fn, composed_frames
-from a2a_jax.diffusion.sampling import SamplerConfig, continued_denoising, ddim_sample
+from a2a_jax.composition import CompositionConfig
+from a2a_jax.diffusion.sampling import SamplerConfig, continued_denoising
 from a2a_jax.planning.codec import FrameCodec
-from a2a_jax.planning.planner import PlanModel
+from a2a_jax.planning.planner import ComposedVideoModel, PlanModel
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,34 +41,18 @@ class ContinuedConfig:
     num_steps: int = 10
 
 
-class VideoGenerator:
+class VideoGenerator(ComposedVideoModel):
     """One adaptation method's free-form and continued-denoising videos (uint8, batched)."""
 
     def __init__(self, composition: CompositionConfig, small: PlanModel | None, large: PlanModel | None,
                  codec: FrameCodec, sampler: SamplerConfig, continued: ContinuedConfig = ContinuedConfig()):
-        if sampler.guidance is not None:
-            raise ValueError(f"sampler.guidance must be null (composition.guidance sets w), got {sampler.guidance}")
-        small = small if composition.uses_small else None
-        large = large if composition.uses_large else None
-        self.eps_fn, self.jittable = composed_eps_fn(composition, small and small.score, large and large.score)
-        self.frames = composed_frames(composition, small and small.score, large and large.score)
-        self.lead = large.leading_frames if large is not None else 0
-        if small is not None and large is not None and large.score.num_frames - small.score.num_frames != self.lead:
-            raise ValueError(f"large model {large.score.name!r} has {large.score.num_frames} frames with {self.lead} "
-                             f"leading observation frame(s), the small one {small.score.num_frames}: they do not align")
-        self.composition, self.small, self.large, self.codec = composition, small, large, codec
-        self.schedule = (small or large).score.schedule
-        self.latent_hw = tuple((large or small).score.latent_hw)
+        super().__init__(composition, small, large, codec, sampler)
         s, c = sampler, continued
-        free = lambda x_T, cond: ddim_sample(
-            self.eps_fn, self.schedule, x_T, cond, num_steps=s.num_steps, eta=s.eta,
-            key=jax.random.key(0) if s.eta > 0 else None, spacing=s.spacing, steps_offset=s.steps_offset,
-            set_alpha_to_one=s.set_alpha_to_one, jit=self.jittable)
         cont = lambda x0, cond, key: continued_denoising(
             self.eps_fn, self.schedule, x0, cond, key=key, noise_level=c.noise_level, num_steps=c.num_steps,
             eta=s.eta, jit=self.jittable)
-        self._free = jax.jit(free) if self.jittable else free
-        self._cont = jax.jit(cont) if self.jittable else cont
+        self._free = self.compiled(self.ddim)
+        self._cont = self.compiled(cont)
 
     @property
     def clip_frames(self) -> int:
@@ -76,21 +60,9 @@ class VideoGenerator:
         return 1 + self.frames - self.lead
 
     def _check(self, frames: np.ndarray, tasks: Sequence[str]) -> None:
-        H, W = frames.shape[-3:-1]
-        f = self.codec.factor
-        if (H // f, W // f) != self.latent_hw or H % f or W % f:
-            raise ValueError(f"frames {H}x{W} do not encode to the models' {self.latent_hw} latents "
-                             f"(need {self.latent_hw[0] * f}x{self.latent_hw[1] * f})")
+        self.check_frames(*frames.shape[-3:-1])
         if len(tasks) != len(frames):
             raise ValueError(f"{len(frames)} videos but {len(tasks)} task names")
-
-    def _cond(self, first_latent: jax.Array, tasks: Sequence[str]) -> dict:
-        cond = {}
-        if self.small is not None:
-            cond["small"] = self.small.cond(first_latent, tuple(tasks))
-        if self.large is not None:
-            cond["large"] = self.large.cond(first_latent, tuple(tasks))
-        return cond
 
     def _video(self, first: np.ndarray, latents: jax.Array) -> np.ndarray:
         """Real first frames (B, H, W, 3) + decoded generated latents (minus leading frames)."""
@@ -103,7 +75,7 @@ class VideoGenerator:
         self._check(first_frames, tasks)
         latent = self.codec.encode(jnp.asarray(first_frames)[:, None])[:, 0]
         x_T = jax.random.normal(key, (len(first_frames), self.frames, *self.latent_hw, latent.shape[-1]), jnp.float32)
-        return self._video(first_frames, self._free(x_T, self._cond(latent, tasks)))
+        return self._video(first_frames, self._free(x_T, self.cond(latent, tasks)))
 
     def continued(self, clips: np.ndarray, tasks: Sequence[str], key: jax.Array) -> tuple[np.ndarray, np.ndarray]:
         """uint8 real clips (B, 1 + P, H, W, 3) -> ``(denoised, noised)`` uint8 videos of the same shape
@@ -115,5 +87,5 @@ class VideoGenerator:
                              f"frames), got {clips.shape}")
         latents = self.codec.encode(jnp.asarray(clips))
         x0 = latents[:, 1 - self.lead:]  # the state's frames: with a leading frame it is the observation's slot
-        denoised, noised = self._cont(x0, self._cond(latents[:, 0], tasks), key)
+        denoised, noised = self._cont(x0, self.cond(latents[:, 0], tasks), key)
         return self._video(clips[:, 0], denoised), self._video(clips[:, 0], noised)

@@ -44,14 +44,17 @@ class PlanModel:
     leading_frames: int = 0
 
 
-class VideoPlanner:
-    """Samples plans with ``composed_eps_fn(composition, small, large)`` + DDIM (``sampler``;
-    its ``guidance`` must be None: the composition holds w)."""
+class ComposedVideoModel:
+    """The composed score of an adaptation method with what every sampler of it needs: the
+    ``eps_fn`` of ``composed_eps_fn(composition, small, large)``, the sampled frame count, the large
+    model's leading observation frames, schedule, latent size and frame codec. Planning and
+    video generation (:mod:`a2a_jax.eval.generate`) both build on it. ``sampler.guidance`` must be
+    None: the composition holds w."""
 
     def __init__(self, composition: CompositionConfig, small: PlanModel | None, large: PlanModel | None,
-                 codec: FrameCodec, sampler: SamplerConfig, tasks: Sequence[str]):
+                 codec: FrameCodec, sampler: SamplerConfig):
         if sampler.guidance is not None:
-            raise ValueError(f"planner sampler.guidance must be null (composition.guidance sets w), got {sampler.guidance}")
+            raise ValueError(f"sampler.guidance must be null (composition.guidance sets w), got {sampler.guidance}")
         small = small if composition.uses_small else None
         large = large if composition.uses_large else None
         self.eps_fn, self.jittable = composed_eps_fn(composition, small and small.score, large and large.score)
@@ -60,15 +63,45 @@ class VideoPlanner:
         if small is not None and large is not None and large.score.num_frames - small.score.num_frames != self.lead:
             raise ValueError(f"large model {large.score.name!r} has {large.score.num_frames} frames with {self.lead} "
                              f"leading observation frame(s), the small one {small.score.num_frames}: they do not align")
-        self.composition, self.small, self.large, self.codec, self.tasks = composition, small, large, codec, tuple(tasks)
+        self.composition, self.small, self.large, self.codec, self.sampler = composition, small, large, codec, sampler
         self.schedule = (small or large).score.schedule
         self.latent_hw = tuple((large or small).score.latent_hw)
-        s = sampler
-        run = lambda x_T, cond: ddim_sample(self.eps_fn, self.schedule, x_T, cond, num_steps=s.num_steps, eta=s.eta,
-                                            key=jax.random.key(0) if s.eta > 0 else None, spacing=s.spacing,
-                                            steps_offset=s.steps_offset, set_alpha_to_one=s.set_alpha_to_one,
-                                            jit=self.jittable)
-        self._sample = jax.jit(run) if self.jittable else run
+
+    def compiled(self, fn: Callable) -> Callable:
+        """``fn`` jitted whole when every model is JAX; as is (DDIM's Python loop) otherwise."""
+        return jax.jit(fn) if self.jittable else fn
+
+    def ddim(self, x_T: jax.Array, cond: Any) -> jax.Array:
+        """DDIM with ``self.sampler`` from x_T (B, frames, h, w, 4)."""
+        s = self.sampler
+        return ddim_sample(self.eps_fn, self.schedule, x_T, cond, num_steps=s.num_steps, eta=s.eta,
+                           key=jax.random.key(0) if s.eta > 0 else None, spacing=s.spacing,
+                           steps_offset=s.steps_offset, set_alpha_to_one=s.set_alpha_to_one, jit=self.jittable)
+
+    def check_frames(self, H: int, W: int) -> None:
+        f = self.codec.factor
+        if (H // f, W // f) != self.latent_hw or H % f or W % f:
+            raise ValueError(f"frames {H}x{W} do not encode to the models' {self.latent_hw} latents "
+                             f"(render at {self.latent_hw[0] * f}x{self.latent_hw[1] * f})")
+
+    def cond(self, frame_latent: jax.Array, tasks: Sequence[str]) -> dict:
+        """``{"small": ..., "large": ...}`` for the models in use, from frame latents (B, h, w, 4)."""
+        cond = {}
+        if self.small is not None:
+            cond["small"] = self.small.cond(frame_latent, tuple(tasks))
+        if self.large is not None:
+            cond["large"] = self.large.cond(frame_latent, tuple(tasks))
+        return cond
+
+
+class VideoPlanner(ComposedVideoModel):
+    """Samples plans for the B envs of ``tasks`` with the composed model and DDIM (``sampler``)."""
+
+    def __init__(self, composition: CompositionConfig, small: PlanModel | None, large: PlanModel | None,
+                 codec: FrameCodec, sampler: SamplerConfig, tasks: Sequence[str]):
+        super().__init__(composition, small, large, codec, sampler)
+        self.tasks = tuple(tasks)
+        self._sample = self.compiled(self.ddim)
 
     @property
     def plan_frames(self) -> int:
@@ -77,20 +110,12 @@ class VideoPlanner:
 
     def plan(self, state, frames: np.ndarray, key: jax.Array) -> np.ndarray:
         B, H, W, _ = frames.shape
-        f = self.codec.factor
-        if (H // f, W // f) != self.latent_hw:
-            raise ValueError(f"frames {H}x{W} encode to {(H // f, W // f)} latents; the models need {self.latent_hw} "
-                             f"(render at {self.latent_hw[0] * f}x{self.latent_hw[1] * f})")
+        self.check_frames(H, W)
         if len(self.tasks) != B:
             raise ValueError(f"planner was built for {len(self.tasks)} envs, got {B} frames")
         latent = self.codec.encode(jnp.asarray(frames)[:, None])[:, 0]
-        cond = {}
-        if self.small is not None:
-            cond["small"] = self.small.cond(latent, self.tasks)
-        if self.large is not None:
-            cond["large"] = self.large.cond(latent, self.tasks)
         x_T = jax.random.normal(key, (B, self.frames, *self.latent_hw, latent.shape[-1]), jnp.float32)
-        x0 = self._sample(x_T, cond)[:, self.lead:]  # drop the regenerated observation frame(s)
+        x0 = self._sample(x_T, self.cond(latent, self.tasks))[:, self.lead:]  # drop the regenerated observation frame(s)
         return np.asarray(self.codec.decode(x0))
 
 

@@ -33,7 +33,7 @@ from flax import struct
 
 from a2a_jax.config import ConfigError, load_cli_config, load_config, to_dict
 from a2a_jax.planning.idm import IDMConfig, InverseDynamics, init_idm, load_frozen_encoder
-from a2a_jax.train.indomain import ScalarLog, checkpoint_manager, init_key
+from a2a_jax.train.indomain import ScalarLog, checkpoint_manager, init_key, restore_or_fresh
 
 
 @dataclasses.dataclass(frozen=True)
@@ -173,13 +173,8 @@ def train_idm(cfg: IDMTrainConfig, data: Transitions | None = None) -> IDMTrainR
     mgr = checkpoint_manager(run_dir, cfg.keep_checkpoints)
     frame_hw = data.inputs.shape[2:4] if frozen is None else (cfg.model.vit.image_size,) * 2
     state = jax.device_put(initial_state(cfg, model, frame_hw), jax.devices()[0])
-    latest = mgr.latest_step()
-    if latest is not None and not cfg.resume:
-        raise ConfigError(f"{run_dir} already has checkpoints (newest: step {latest}); pass resume=true or a new out_dir")
-    if latest is not None:
-        _check_resumable(run_dir, cfg)
-        state = mgr.restore(latest, args=ocp.args.StandardRestore(state))
-        print(f"[idm] resumed from step {latest} in {run_dir}")
+    state, latest = restore_or_fresh(mgr, run_dir, state, resume=cfg.resume,
+                                     check=lambda: _check_resumable(run_dir, cfg), tag="idm")
     (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
     n = len(data.index)
     total = cfg.epochs * (n // cfg.batch_size)

@@ -38,7 +38,7 @@ import functools
 import json
 import pathlib
 import time
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -366,6 +366,21 @@ def checkpoint_manager(run_dir: pathlib.Path, keep: int = 3) -> ocp.CheckpointMa
     )
 
 
+def restore_or_fresh(mgr: ocp.CheckpointManager, run_dir: pathlib.Path, state: Any, *, resume: bool,
+                     check: Callable[[], None], tag: str) -> tuple[Any, int | None]:
+    """``(state, newest step)``: restored from ``run_dir``'s newest checkpoint (into the structure
+    and shardings of ``state``) when ``resume``, after ``check()`` approves the saved config; the
+    fresh ``state`` and None when there is none. Checkpoints without ``resume`` are refused."""
+    latest = mgr.latest_step()
+    if latest is not None and not resume:
+        raise ConfigError(f"{run_dir} already has checkpoints (newest: step {latest}); pass resume=true or a new out_dir")
+    if latest is not None:
+        check()
+        state = mgr.restore(latest, args=ocp.args.StandardRestore(state))
+        print(f"[{tag}] resumed from step {latest} in {run_dir}")
+    return state, latest
+
+
 def _check_resumable(run_dir: pathlib.Path, cfg: IndomainTrainConfig) -> None:
     saved = load_config(IndomainTrainConfig, run_dir / "config.yaml")
     for name in ("model", "schedule", "optim", "batch_size", "text_drop_prob", "min_snr_gamma", "seed", "precision"):
@@ -393,13 +408,8 @@ def train(cfg: IndomainTrainConfig, dataset: LatentClips | None = None) -> Train
     # Commit every input of train_step (replicated over the mesh; one device when devices=1):
     # restored arrays are committed, and a committed/uncommitted mix would recompile.
     state = replicate(state, mesh)
-    latest = mgr.latest_step()
-    if latest is not None and not cfg.resume:
-        raise ConfigError(f"{run_dir} already has checkpoints (newest: step {latest}); pass resume=true or a new out_dir")
-    if latest is not None:
-        _check_resumable(run_dir, cfg)
-        state = mgr.restore(latest, args=ocp.args.StandardRestore(state))
-        print(f"[indomain] resumed from step {latest} in {run_dir}")
+    state, latest = restore_or_fresh(mgr, run_dir, state, resume=cfg.resume,
+                                     check=lambda: _check_resumable(run_dir, cfg), tag="indomain")
     (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
     print(f"[indomain] {param_count(state.params) / 1e6:.2f}M parameters, {len(dataset.latents)} clips, "
           f"{cfg.steps} steps, batch {cfg.batch_size} on {mesh.devices.size} device(s), {cfg.precision}, out {run_dir}")
