@@ -98,7 +98,8 @@ def run_quickstart(cfg: QuickstartConfig) -> dict:
         cache = out / "latents.npz"
         clips = latent_cache_from_demos(str(demos), animatediff_codec(ad), frames=ind.model.frames,
                                         clips=cfg.indomain_clips, text_len=ind.data.synthetic_text_len,
-                                        text_dim=ind.model.text_dim, seed=0, success_only=False)
+                                        text_dim=ind.model.text_dim, text_encoder=ind.data.text_encoder,
+                                        seed=0, success_only=False)
         save_latent_cache(cache, clips)
         ind = dataclasses.replace(ind, model=dataclasses.replace(ind.model, latent_size=ad.cfg.latent_size),
                                   data=dataclasses.replace(ind.data, path=str(cache)), steps=cfg.indomain_steps,

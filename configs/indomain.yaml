@@ -45,6 +45,7 @@ data:
   path: ""                  # latent cache .npz; empty: synthetic moving blobs
   synthetic_clips: 64
   synthetic_text_len: 8
+  text_encoder: ""          # prompt embeddings: "" stand-in; a CLIP ViT-B/32 text folder (ports.clip_text)
 steps: 60000
 batch_size: 16
 text_drop_prob: 0.1

@@ -37,7 +37,7 @@ from a2a_jax.diffusion.sampling import SamplerConfig
 from a2a_jax.diffusion.schedule import schedule_from_config
 from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
 from a2a_jax.eval.plan_tables import aggregate, markdown, merge_rows, read_rows, write_rows, write_tables
-from a2a_jax.planning.codec import CODECS, animatediff_codec, standin_codec, standin_text
+from a2a_jax.planning.codec import CODECS, animatediff_codec, standin_codec, text_embedder
 from a2a_jax.planning.planner import OraclePlanner, PlanModel, VideoPlanner, closed_loop
 from a2a_jax.prompts import prompt_table, prompts_for
 from ports.render import RenderConfig
@@ -136,16 +136,17 @@ def validate(cfg: EvalPlanConfig) -> None:
 
 
 def indomain_plan_model(run_dir: str, prompt_kind: str = "in_domain") -> PlanModel:
-    """An in-domain run as a PlanModel: cond = the frame latent + stand-in text of each task's prompt."""
+    """An in-domain run as a PlanModel: cond = the frame latent + the text embedding of each task's prompt
+    (the run's ``data.text_encoder``: the stand-in or a CLIP text folder)."""
     from a2a_jax.train.indomain import load_indomain
 
     model, params, tcfg = load_indomain(run_dir)
     score = indomain_score_model(model, params, schedule_from_config(tcfg.schedule))
-    length, dim = tcfg.data.synthetic_text_len, tcfg.model.text_dim
+    embed = text_embedder(tcfg.data.text_encoder, tcfg.data.synthetic_text_len, tcfg.model.text_dim)
 
     def cond(latent, tasks):
         prompts = [getattr(prompts_for(t), prompt_kind) for t in tasks]
-        return {"frame": latent, "text": jnp.asarray(standin_text(prompts, length, dim))}
+        return {"frame": latent, "text": jnp.asarray(embed(prompts))}
 
     return PlanModel(score, cond)
 

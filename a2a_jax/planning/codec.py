@@ -10,9 +10,11 @@ A :class:`FrameCodec` maps uint8 frames (B, F, H, W, 3) to channels-last SD-styl
   decoding applies the preview and upsamples bilinearly. ``decode(encode(x))`` is ``x`` blurred
   to 1/8 resolution. For tests and CPU smoke runs only: it is no VAE.
 
-Text: the official in-domain model reads CLIP ViT-B/32 token embeddings (512-d). Until a CLIP
-port exists the stand-in :func:`standin_text` gives each prompt a fixed random (L, D) array
-(seeded by its CRC32), the same one at training and planning time.
+Text: the official in-domain model reads CLIP ViT-B/32 token embeddings (512-d, 77 tokens).
+:func:`text_embedder` picks the in-domain text encoder from the run config's ``data.text_encoder``:
+a CLIP text folder (``ports.clip_text``), or ``""`` for the stand-in :func:`standin_text`, which
+gives each prompt a fixed random (L, D) array (seeded by its CRC32), the same one at training and
+planning time.
 """
 
 from __future__ import annotations
@@ -88,15 +90,25 @@ def standin_text(prompts: Sequence[str], length: int, dim: int) -> np.ndarray:
                      for p in prompts])
 
 
+def text_embedder(text_encoder: str, length: int, dim: int) -> Callable[[Sequence[str]], np.ndarray]:
+    """``prompts -> float32 (B, L, D)``: ``text_encoder=""`` the stand-in (L = ``length``, D = ``dim``);
+    otherwise a local CLIP text folder (``ports.clip_text``: L = 77, D = its width; ``length``/``dim`` unused)."""
+    if not text_encoder:
+        return functools.partial(standin_text, length=length, dim=dim)
+    from ports.clip_text import clip_text_fn
+
+    return clip_text_fn(text_encoder)
+
+
 def latent_cache_from_demos(demos_path: str, codec: FrameCodec, *, frames: int, clips: int, text_len: int,
                             text_dim: int, tasks: Sequence[str] | None = None, seed: int = 0,
                             batch: int = 16, success_only: bool = True, prompt_key: str = "in_domain",
-                            text_fn: Callable[[list[str]], np.ndarray] | None = None):
+                            text_encoder: str = "", text_fn: Callable[[list[str]], np.ndarray] | None = None):
     """A :class:`a2a_jax.train.indomain.LatentClips` of ``clips`` clips (1 + ``frames`` frames,
     spread evenly from a random start to the episode's end, as AVDC) of the demos at
-    ``demos_path``, encoded with ``codec``, with :func:`standin_text` of the in-domain prompts.
-    ``prompt_key="animatediff"`` takes the AnimateDiff prompts instead, and ``text_fn(prompts) ->
-    (B, L, D)`` a real text encoder instead of the stand-in (then text_len / text_dim are unused)."""
+    ``demos_path``, encoded with ``codec``, with the :func:`text_embedder` of ``text_encoder`` of the
+    in-domain prompts. ``prompt_key="animatediff"`` takes the AnimateDiff prompts instead, and
+    ``text_fn(prompts) -> (B, L, D)`` another text encoder (then text_len / text_dim / text_encoder are unused)."""
     from a2a_jax.data.loaders import Demos, video_clips
     from a2a_jax.train.indomain import LatentClips
 
@@ -109,5 +121,6 @@ def latent_cache_from_demos(demos_path: str, codec: FrameCodec, *, frames: int, 
         prompts += [str(p) for p in b[prompt_key]]
     latents = np.concatenate(latents)[:clips]
     prompts = prompts[:clips]
-    text = standin_text(prompts, text_len, text_dim) if text_fn is None else np.asarray(text_fn(prompts), np.float32)
+    text_fn = text_embedder(text_encoder, text_len, text_dim) if text_fn is None else text_fn
+    text = np.asarray(text_fn(prompts), np.float32)
     return LatentClips(latents.astype(np.float32), text, tuple(prompts))

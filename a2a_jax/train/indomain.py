@@ -78,6 +78,7 @@ class DataConfig:
     path: str = ""  # latent cache (.npz); empty: synthetic moving blobs
     synthetic_clips: int = 64
     synthetic_text_len: int = 8
+    text_encoder: str = ""  # prompt embeddings of caches and planning: "" stand-in; a CLIP text folder (ports.clip_text)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,0 +1,90 @@
+"""ports.clip_text: the CLIP text encoder behind the in-domain model's prompt embeddings."""
+
+import os
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+transformers = pytest.importorskip("transformers")
+torch.set_num_threads(1)
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+from a2a_jax.planning.codec import standin_text, text_embedder  # noqa: E402
+from ports.clip_text import build_tiny_clip_text, clip_text_fn, encode_text, load_clip_text  # noqa: E402
+
+PROMPTS = ["a photo of a cat", "open the door", "a photo of a cat"]
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    return build_tiny_clip_text(tmp_path_factory.mktemp("clip") / "text")
+
+
+def test_real_clip_tokens_and_shapes(tiny):
+    clip = load_clip_text(tiny)
+    ids = clip.tokenizer(["a photo of a cat"]).input_ids[0]
+    assert ids == [49406, 320, 1125, 539, 320, 2368, 49407]  # openai CLIP BPE ids
+    emb = encode_text(clip, PROMPTS)
+    assert emb.shape == (3, 77, 32) and emb.dtype == np.float32 and np.isfinite(emb).all()
+    np.testing.assert_array_equal(emb[0], emb[2])  # a prompt's embedding does not depend on its batch
+    assert np.abs(emb[0, 1:6] - emb[1, 1:6]).min(axis=-1).max() > 0  # different prompts, different tokens
+    assert not np.allclose(emb[0], emb[1])
+    np.testing.assert_array_equal(encode_text(clip, PROMPTS[1:2])[0], emb[1])
+
+
+def test_save_load_round_trip_is_identical(tiny, tmp_path):
+    clip = load_clip_text(tiny)
+    clip.model.save_pretrained(tmp_path / "again")
+    clip.tokenizer.save_pretrained(tmp_path / "again")
+    np.testing.assert_array_equal(encode_text(load_clip_text(tmp_path / "again"), PROMPTS), encode_text(clip, PROMPTS))
+    assert load_clip_text(tiny).model.config.num_hidden_layers == 2
+
+
+def test_matches_avdc_padding_to_longest(tiny):
+    """AVDC: tokenizer(padding=True, truncation=True, max_length=128) -> CLIPTextModel(**ids).last_hidden_state.
+    CLIP's attention is causal, so its real tokens equal ours (padded to 77)."""
+    clip = load_clip_text(tiny)
+    tokens = clip.tokenizer(PROMPTS[:2], return_tensors="pt", padding=True, truncation=True, max_length=128)
+    with torch.no_grad():
+        avdc = clip.model(**tokens).last_hidden_state.numpy()
+    ours = encode_text(clip, PROMPTS[:2])
+    for i, n in enumerate(tokens.attention_mask.sum(1).tolist()):
+        np.testing.assert_allclose(ours[i, :n], avdc[i, :n], rtol=1e-5, atol=1e-6)
+
+
+def test_full_clip_folder_gives_its_text_tower(tmp_path):
+    """openai/clip-vit-base-patch32 is a CLIPModel folder: CLIPTextModel takes its text tower (as AVDC)."""
+    from ports.animatediff import clip_bpe_tokenizer
+
+    torch.manual_seed(1)
+    cfg = transformers.CLIPConfig(
+        text_config=dict(hidden_size=32, intermediate_size=64, num_hidden_layers=2, num_attention_heads=4),
+        vision_config=dict(hidden_size=32, intermediate_size=64, num_hidden_layers=1, num_attention_heads=4,
+                           image_size=32, patch_size=16), projection_dim=16)
+    full = transformers.CLIPModel(cfg).eval()
+    full.save_pretrained(tmp_path)
+    clip_bpe_tokenizer().save_pretrained(tmp_path)
+    clip = load_clip_text(tmp_path)
+    tokens = clip.tokenizer(PROMPTS[:2], padding="max_length", max_length=77, return_tensors="pt")
+    with torch.no_grad():
+        want = full.text_model(input_ids=tokens.input_ids, attention_mask=tokens.attention_mask).last_hidden_state
+    np.testing.assert_allclose(encode_text(clip, PROMPTS[:2]), want.numpy(), rtol=1e-5, atol=1e-6)
+
+
+def test_missing_folder_or_file_is_named(tiny, tmp_path):
+    with pytest.raises(FileNotFoundError, match="nowhere"):
+        load_clip_text(tmp_path / "nowhere")
+    (tmp_path / "partial").mkdir()
+    (tmp_path / "partial" / "config.json").write_text((__import__("pathlib").Path(tiny) / "config.json").read_text())
+    with pytest.raises(FileNotFoundError, match="model.safetensors"):
+        load_clip_text(tmp_path / "partial")
+    with pytest.raises(ValueError, match="non-empty list"):
+        encode_text(load_clip_text(tiny), "a photo of a cat")
+
+
+def test_text_embedder_option(tiny):
+    np.testing.assert_array_equal(text_embedder("", 4, 8)(PROMPTS), standin_text(PROMPTS, 4, 8))
+    embed = text_embedder(tiny, 4, 8)
+    assert embed is clip_text_fn(tiny)  # loaded once per process
+    np.testing.assert_array_equal(embed(PROMPTS), encode_text(load_clip_text(tiny), PROMPTS))
