@@ -25,7 +25,9 @@ run_stage() {
   case $1 in
     env) stage env python3 bench/env_step.py --envs "${ENVS:-4096}" --steps "${STEPS:-50}" \
            --physics "" "solver_iterations=4 ls_iterations=8 max_geom_pairs=24" --render-sizes 512 --render-frames 64 ;;
-    dmc) stage dmc python3 bench/dmc_step.py --envs "${ENVS:-4096}" ;;
+    dmc) stage dmc python3 bench/dmc_step.py --envs "${ENVS:-1,64,1024,4096}" --steps 100 \
+           --physics "" "max_geom_pairs=8 max_contact_points=16"
+         stage dmc-dog python3 bench/dmc_step.py --task dmc-dog-walk --envs "${ENVS:-1,64,1024,4096}" --steps 100 ;;
     indomain) stage indomain python3 bench/bench_indomain.py --paper --precision bfloat16 --steps 10 --sample-batches 1,16 ;;
     animatediff) stage animatediff python3 bench/bench_animatediff.py ${AD_ARGS:-} ;;
     adaptation) stage adaptation python3 bench/bench_adaptation.py ${ADAPT_ARGS:-} ;;
