@@ -13,7 +13,6 @@ import argparse
 import numpy as np
 
 import a2a_jax  # noqa: F401
-from a2a_jax.envs.dmc.env import DmcPhysicsConfig
 from a2a_jax.report import markdown_table
 from ports import dmc_mjx
 from ports.dmc_ref import make_reference_env
@@ -39,8 +38,7 @@ def main() -> None:
     parser.add_argument("--starts", type=int, default=5)
     parser.add_argument("--steps", type=int, default=50)
     args = parser.parse_args()
-    p = DmcPhysicsConfig()
-    options = dmc_mjx.ConvertOptions(p.solver_iterations, p.ls_iterations, p.max_geom_pairs, p.max_contact_points)
+    options = dmc_mjx.ConvertOptions()
     marks = [k for k in CHECKPOINTS if k <= args.steps]
     rows = [("domain", "model vs suite (CPU MuJoCo)", *[f"step {k}" for k in marks])]
     for domain, task, settle in [("humanoid", "dmc-humanoid-walk", 40), ("dog", "dmc-dog-walk", 0)]:

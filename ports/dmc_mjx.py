@@ -56,7 +56,9 @@ class ConvertOptions:
     ls_iterations: int = 10
     # MJX caps (ignored by CPU MuJoCo): per collision-function group keep the max_geom_pairs
     # nearest candidate pairs (planes exempt), per condim the max_contact_points deepest
-    # contacts; -1 keeps all.
+    # contacts; -1 keeps all. max_geom_pairs stays off: the big trunk/limb bounding spheres
+    # always overlap and crowd out real contacts; a dog touching down on four paws has 18 floor
+    # contacts, within max_contact_points.
     max_geom_pairs: int = -1
     max_contact_points: int = 32
 

@@ -27,24 +27,15 @@ from mujoco import mjx
 from a2a_jax.envs.dmc import check_task
 from a2a_jax.envs.dmc import reset as reset_lib
 from a2a_jax.envs.dmc import tasks
+from ports.dmc_mjx import ConvertOptions
 
 # Video-TADPoLe / Adapt2Act render dm_control's camera 0 (a tracking camera) at these sizes.
 RENDER_CAMERA = {"humanoid": "back", "dog": "y-axis"}
 RENDER_SIZE = {"humanoid": 480, "dog": 512}
 
 
-@dataclasses.dataclass(frozen=True)
-class DmcPhysicsConfig:
-    """Solver budget and MJX contact caps of the converted model (see ports.dmc_mjx)."""
-
-    solver_iterations: int = 10  # Newton; 4 leaves humanoid impacts unconverged (measured)
-    ls_iterations: int = 10
-    # MJX caps. max_geom_pairs (per collision-function group, nearest by bounding sphere; -1:
-    # all) stays off: the big trunk/limb spheres always overlap and crowd out real contacts.
-    # max_contact_points keeps the deepest contacts per condim group (a dog touching down on
-    # four paws has 18 floor contacts).
-    max_geom_pairs: int = -1
-    max_contact_points: int = 32
+# Solver budget and MJX contact caps of the converted model: the port's own options.
+DmcPhysicsConfig = ConvertOptions
 
 
 @dataclasses.dataclass(frozen=True)
@@ -224,12 +215,10 @@ class DmcEnv:
 
 @functools.cache
 def _cached_env(config: DmcConfig) -> DmcEnv:
-    from ports.dmc_mjx import ConvertOptions, candidate_pairs, converted, original_model, suite_timing
+    from ports.dmc_mjx import candidate_pairs, converted, original_model, suite_timing
 
     domain, _ = check_task(config.task)
-    p = config.physics
-    mj_model, _ = converted(domain, ConvertOptions(p.solver_iterations, p.ls_iterations, p.max_geom_pairs,
-                                                   p.max_contact_points))
+    mj_model, _ = converted(domain, config.physics)
     suite = original_model(domain)
     timing = suite_timing(domain)
     return DmcEnv(config, mj_model, suite, timing.n_sub_steps, timing.episode_steps, candidate_pairs(suite))
