@@ -113,7 +113,7 @@ class ResBlock(nn.Module):
         return x + h
 
 
-def _attend(q, k, v):
+def attend(q, k, v):
     """(N, Lq, H, d), (N, Lk, H, d) -> (N, Lq, H, d); softmax in float32."""
     logits = jnp.einsum("nqhd,nkhd->nhqk", q, k).astype(jnp.float32) / math.sqrt(q.shape[-1])
     return jnp.einsum("nhqk,nkhd->nqhd", jax.nn.softmax(logits, axis=-1).astype(v.dtype), v)
@@ -134,14 +134,14 @@ class FrameAttention(nn.Module):
         tokens = x.reshape(B * F, H * W, C)
         qkv = nn.Dense(3 * C, dtype=self.dtype, name="qkv")(GroupNorm(self.groups, self.dtype)(tokens))
         q, k, v = jnp.moveaxis(qkv.reshape(B * F, H * W, heads, 3, self.head_channels), 3, 0)
-        tokens = tokens + nn.Dense(C, dtype=self.dtype, name="proj_out")(_attend(q, k, v).reshape(B * F, H * W, C))
+        tokens = tokens + nn.Dense(C, dtype=self.dtype, name="proj_out")(attend(q, k, v).reshape(B * F, H * W, C))
         if self.cross_attention:
             ctx = jnp.repeat(context, F, axis=0)  # (B·F, M, D)
             q = nn.Dense(C, use_bias=False, dtype=self.dtype, name="cross_q")(nn.LayerNorm(dtype=self.dtype)(tokens))
             kv = nn.Dense(2 * C, use_bias=False, dtype=self.dtype, name="cross_kv")(ctx)
             k, v = jnp.split(kv.reshape(B * F, -1, heads, 2 * self.head_channels), 2, axis=-1)
             q = q.reshape(B * F, H * W, heads, self.head_channels)
-            out = _attend(q, k, v).reshape(B * F, H * W, C)
+            out = attend(q, k, v).reshape(B * F, H * W, C)
             tokens = tokens + nn.Dense(C, dtype=self.dtype, name="cross_out")(out)
         return tokens.reshape(B, F, H, W, C)
 

@@ -27,6 +27,8 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from a2a_jax.models.indomain_unet import attend
+
 ENCODERS = ("conv", "vc1")
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -108,9 +110,7 @@ class ViTBlock(nn.Module):
         B, N, D = x.shape
         h = nn.LayerNorm(epsilon=1e-6, name="norm1")(x)
         qkv = nn.Dense(3 * D, name="qkv")(h).reshape(B, N, 3, self.heads, D // self.heads)
-        q, k, v = qkv[:, :, 0], qkv[:, :, 1], qkv[:, :, 2]
-        att = jax.nn.softmax(jnp.einsum("bqhd,bkhd->bhqk", q, k) / jnp.sqrt(D / self.heads), axis=-1)
-        x = x + nn.Dense(D, name="proj")(jnp.einsum("bhqk,bkhd->bqhd", att, v).reshape(B, N, D))
+        x = x + nn.Dense(D, name="proj")(attend(qkv[:, :, 0], qkv[:, :, 1], qkv[:, :, 2]).reshape(B, N, D))
         h = nn.LayerNorm(epsilon=1e-6, name="norm2")(x)
         h = nn.Dense(D, name="fc2")(nn.gelu(nn.Dense(int(D * self.mlp_ratio), name="fc1")(h), approximate=False))
         return x + h
