@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# Fetch the wheels bench/gpu.sh installs on the GPU image (Python 3.12, no internet) into .whl/,
+# trimmed to fit the device tool's 64 MiB carry, and the GL loader debs into .gl/.
+#   bash bench/fetch_gpu_wheels.sh
+# Trimmed: mujoco's experimental/ and C headers, dm_control's locomotion/manipulation/composer/
+# blender (the suite needs none), and metaworld's textures are shrunk to at most 256 px (the
+# benchmarks time rendering at the same resolution; pixel-parity tests run on CPU, not here).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+grep -qx '/.whl/' .git/info/exclude 2>/dev/null || echo /.whl/ >> .git/info/exclude
+grep -qx '/.gl/' .git/info/exclude 2>/dev/null || echo /.gl/ >> .git/info/exclude
+rm -rf .whl && mkdir -p .whl .gl
+python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
+  --platform manylinux_2_28_x86_64 --platform manylinux_2_27_x86_64 --platform manylinux_2_17_x86_64 \
+  --platform manylinux2014_x86_64 --platform manylinux1_x86_64 -d .whl \
+  mujoco==3.17.0 mujoco-mjx==3.17.0 dm-control==1.0.50 metaworld==3.1.1 diffusers==0.43.0 \
+  dm-env dm-tree pyopengl gymnasium glfw importlib-metadata farama-notifications
+
+trim() {  # trim WHEEL_GLOB PATH...   (paths inside the wheel to delete)
+  local whl; whl=$(ls .whl/$1); shift
+  local dir; dir=$(mktemp -d)
+  (cd "$dir" && unzip -q "$OLDPWD/$whl" && rm -rf "$@")
+  if [[ $whl == *metaworld* ]]; then
+    python3 - "$dir" <<'EOF'
+import pathlib, sys
+from PIL import Image
+for png in pathlib.Path(sys.argv[1]).rglob("*.png"):
+    im = Image.open(png)
+    if max(im.size) > 256:
+        im.thumbnail((256, 256))
+        im.save(png, optimize=True)
+EOF
+  fi
+  rm "$whl" && (cd "$dir" && zip -q -r -9 "$OLDPWD/$whl" .) && rm -rf "$dir"
+}
+trim 'mujoco-3*.whl' mujoco/experimental mujoco/include
+trim 'dm_control-*.whl' dm_control/locomotion dm_control/manipulation dm_control/composer dm_control/blender
+trim 'metaworld-*.whl'
+du -sh .whl
+
+if ! ls .gl/*.deb >/dev/null 2>&1; then
+  mkdir -p /tmp/amd64/partial
+  o='-oAPT::Architecture=amd64 -oAPT::Architectures=amd64 -oDir::State::Lists=/tmp/amd64'
+  apt-get $o update -qq
+  (cd .gl && apt-get $o download libvulkan1 libegl1 libglvnd0 libopengl0 libgl1 libglx0 libgles2)
+fi
