@@ -35,3 +35,8 @@ def prompts_for(task: str) -> TaskPrompts:
     if task not in table:
         raise KeyError(f"no prompts for task {task!r}; known tasks: {sorted(table)}")
     return table[task]
+
+
+def prompt_task(task: str) -> str:
+    """Env task name -> prompt-table name (``metaworld-door-open`` -> ``door-open``, ``dmc-dog-walk`` -> ``dog-walk``)."""
+    return task.removeprefix("metaworld-").removeprefix("dmc-")

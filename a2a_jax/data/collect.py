@@ -4,11 +4,17 @@ rendered on the way, written in the format of :mod:`a2a_jax.data.format`.
 A dataset is ``tasks`` × ``policies`` (a policy mix: each :class:`PolicySpec` takes the expert
 action with probability ``p_expert`` each step, else a uniform random one; 1.0 = the expert,
 0.3 = the paper's suboptimal agent) × ``episodes``, simulated ``batch_size`` envs at a time,
-one shard per batch. Episode length: an episode ends ``steps_after_success`` env steps after
-its first success (so every video shows the finished task for a moment), or at ``max_steps``
+one shard per batch. Episode length: an episode ends ``steps_after_success`` steps after its
+first success (so every video shows the finished task for a moment), or at ``max_steps``
 (always, when ``steps_after_success`` is null). Shard ``i`` of (task, policy) is drawn from
 ``fold_in(PRNGKey(seed), crc32(task), crc32(policy), i)``: the same config gives the same
 bytes, and a task's shards do not depend on which other tasks the dataset holds.
+
+The expert: MetaWorld's scripted JAX experts, or (``agent=<run dir>``) a TD-MPC agent trained by
+``a2a supervise`` (:mod:`a2a_jax.rl.agent`: its eval-mode planner, in the env it was trained in,
+one recorded step = ``action_repeat`` env steps, as it was trained); that is how the DMC demos
+(humanoid, dog walking; configs/collect_dmc*.yaml) are made. The manifest records the run dir
+and its checkpoint's step (``agent_step``), so a resume after the run trained on is refused.
 
 Resume: rerunning the same config skips shards the manifest lists (checksum verified) and
 collects the rest; a shard whose checksum fails stops the run with an error naming it.
@@ -17,8 +23,9 @@ collects the rest; a shard whose checksum fails stops the run with an error nami
 ``step(state, action) -> state`` (``state.reward``, ``state.success``, ``state.obs`` batched)
 and ``render(state, RenderConfig) -> uint8 (B, H, W, 3)``, and any batched policy
 ``policy(state, key) -> action (B, A)`` (the key is fresh each step; deterministic policies
-ignore it). Only :func:`metaworld_policy` and the env construction in :func:`collect` are
-MetaWorld's.
+ignore it), or, given a start ``carry``, a policy with memory ``policy(state, key, carry) ->
+(action, carry)`` (the planner's warm start). Only :func:`metaworld_policy` and
+:func:`episode_source` know which envs and experts exist.
 """
 
 from __future__ import annotations
@@ -30,7 +37,7 @@ import pathlib
 import re
 import time
 import zlib
-from typing import Callable
+from typing import Any, Callable
 
 import jax
 import numpy as np
@@ -41,7 +48,8 @@ from a2a_jax.data.format import (FORMAT, VERSION, DatasetError, check_shard, rea
 from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
 from a2a_jax.envs.metaworld.experts import noisy_expert
 from a2a_jax.envs.metaworld.rollout import first_success
-from a2a_jax.prompts import prompts_for
+from a2a_jax.prompts import prompt_task, prompts_for
+from a2a_jax.rl.envs import ActionRepeatEnv, make_task_env, step_limit
 from ports.render import RenderConfig
 
 SEEN_TASKS = ("assembly", "dial-turn", "reach", "peg-unplug-side", "lever-pull", "coffee-push", "door-close")
@@ -65,7 +73,12 @@ class CollectConfig:
     seed: int = 0
     compress: bool = True
     render: RenderConfig = RenderConfig()
-    physics: PhysicsConfig = PhysicsConfig()
+    physics: PhysicsConfig = PhysicsConfig()  # MetaWorld's scripted experts (an agent runs in its training env)
+    # the expert: "" = MetaWorld's scripted experts; an `a2a supervise` run dir
+    # (<out_dir>/<task>/<method>/seed_<k>) = its TD-MPC agent, on its one task
+    agent: str = ""
+    agent_step: int | None = None  # the agent's checkpoint (agent step); null = the newest
+    action_repeat: int = 1  # env steps per recorded step (an agent's: as in its run)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,12 +109,31 @@ class ShardReport:
 def validate(cfg: CollectConfig) -> None:
     """Raises ConfigError naming the first bad value of ``cfg``."""
     from a2a_jax.envs.metaworld.tasks import task_names
+    from a2a_jax.prompts import prompt_table
 
     if not cfg.tasks or len(set(cfg.tasks)) != len(cfg.tasks):
         raise ConfigError(f"tasks must be a non-empty list without repeats, got {list(cfg.tasks)}")
-    unknown = [t for t in cfg.tasks if t not in task_names()]
-    if unknown:
-        raise ConfigError(f"unknown task(s) {unknown}; valid tasks: {task_names()}")
+    if cfg.agent:
+        if len(cfg.tasks) != 1:
+            raise ConfigError(f"an agent ({cfg.agent!r}) acts on the one task it was trained on; "
+                              f"got tasks {list(cfg.tasks)}")
+        if cfg.physics != PhysicsConfig():
+            raise ConfigError("physics configures MetaWorld's scripted experts; an agent runs in the env it was "
+                              "trained in (rl.envs.make_task_env)")
+        noisy = [p.name for p in cfg.policies if p.p_expert != 1.0]
+        if noisy:
+            raise ConfigError(f"policies {noisy}: an agent's demos take its every action (p_expert 1.0)")
+    else:
+        unknown = [t for t in cfg.tasks if t not in task_names()]
+        if unknown:
+            raise ConfigError(f"unknown task(s) {unknown} for the scripted experts; valid tasks: {task_names()} "
+                              "(other tasks need agent=<a2a supervise run dir>)")
+        if cfg.action_repeat != 1 or cfg.agent_step is not None:
+            raise ConfigError("action_repeat and agent_step apply to an agent (agent=<run dir>); the scripted "
+                              "experts act every env step")
+    unprompted = [t for t in cfg.tasks if prompt_task(t) not in prompt_table()]
+    if unprompted:
+        raise ConfigError(f"task(s) {unprompted} have no prompts (configs/prompts.yaml); a dataset needs them")
     names = [p.name for p in cfg.policies]
     if not names or len(set(names)) != len(names):
         raise ConfigError(f"policies must be non-empty with distinct names, got {names}")
@@ -112,7 +144,7 @@ def validate(cfg: CollectConfig) -> None:
             raise ConfigError(f"policy {p.name!r}: p_expert must be in [0, 1], got {p.p_expert}")
         if p.episodes < 1:
             raise ConfigError(f"policy {p.name!r}: episodes must be >= 1, got {p.episodes}")
-    for key in ("batch_size", "max_steps"):
+    for key in ("batch_size", "max_steps", "action_repeat"):
         if getattr(cfg, key) < 1:
             raise ConfigError(f"{key} must be >= 1, got {getattr(cfg, key)}")
     if cfg.steps_after_success is not None and cfg.steps_after_success < 0:
@@ -134,9 +166,13 @@ def shard_key(seed: int, task: str, policy: str, index: int) -> jax.Array:
 
 
 def recorded_config(cfg: CollectConfig) -> dict:
-    """The config as the manifest stores it (JSON types, without the output path)."""
+    """The config as the manifest stores it (JSON types, without the output path), with the keys
+    of its expert only: ``physics`` for the scripted experts; ``agent``, ``agent_step`` and
+    ``action_repeat`` for an agent."""
     values = to_dict(cfg)
     del values["out"]
+    for key in (("physics",) if cfg.agent else ("agent", "agent_step", "action_repeat")):
+        del values[key]
     return json.loads(json.dumps(values))
 
 
@@ -173,13 +209,13 @@ def _render_active(env, host_state, active: np.ndarray, config: RenderConfig) ->
 
 def run_episodes(env, policy: Callable, key: jax.Array, n_envs: int, *, max_steps: int,
                  steps_after_success: int | None, render: RenderConfig, episodes: int | None = None,
-                 record: Callable = mjx_state) -> dict[str, np.ndarray]:
-    """Runs ``n_envs`` episodes together (see the module doc for ``env`` and ``policy``) and
-    returns the shard arrays of :mod:`a2a_jax.data.format` for the first ``episodes`` of them
-    (default all; the others only keep the batch shape, and so the compiled step, fixed).
-    ``record(state)`` gives the per-frame state arrays. Each step is dispatched before the
-    previous frame is rendered, so simulation and rendering overlap; stepping stops once every
-    kept episode has ended."""
+                 record: Callable = mjx_state, carry: Any = None) -> dict[str, np.ndarray]:
+    """Runs ``n_envs`` episodes together (see the module doc for ``env`` and ``policy``; with a
+    ``carry``, the policy takes and returns it) and returns the shard arrays of
+    :mod:`a2a_jax.data.format` for the first ``episodes`` of them (default all; the others only
+    keep the batch shape, and so the compiled step, fixed). ``record(state)`` gives the per-frame
+    state arrays. Each step is dispatched before the previous frame is rendered, so simulation
+    and rendering overlap; stepping stops once every kept episode has ended."""
     episodes = n_envs if episodes is None else episodes
     k_reset, k_act = jax.random.split(key)
     act = _jit(policy)
@@ -193,7 +229,10 @@ def run_episodes(env, policy: Callable, key: jax.Array, n_envs: int, *, max_step
     while True:
         stepping = t < end.max()
         if stepping:
-            action = act(state, jax.random.fold_in(k_act, t))
+            if carry is None:
+                action = act(state, jax.random.fold_in(k_act, t))
+            else:
+                action, carry = act(state, jax.random.fold_in(k_act, t), carry)
             nxt = env.step(state, action)
         host = jax.device_get(state)  # one transfer; recording and rendering read it
         states.append(record(host))
@@ -221,7 +260,7 @@ def run_episodes(env, policy: Callable, key: jax.Array, n_envs: int, *, max_step
     return out
 
 
-# ------------------------------------------------------------------------------- MetaWorld glue
+# ------------------------------------------------------------------------------ envs and experts
 
 
 @functools.cache
@@ -233,6 +272,46 @@ def metaworld_policy(task: str, p_expert: float) -> Callable:
         return noisy_expert(task, key, state.obs, p_expert, goal=state.task_vars["target_pos"])
 
     return policy
+
+
+@dataclasses.dataclass(frozen=True)
+class EpisodeSource:
+    """What rolls a shard's episodes: the env, the policy, and its start carry (None: none)."""
+
+    env: Any
+    policy: Callable
+    carry: Any = None
+
+
+def load_expert_agent(cfg: CollectConfig):
+    """The TD-MPC agent of ``cfg.agent`` (a2a_jax.rl.agent.TrainedAgent), checked against ``cfg``."""
+    from a2a_jax.rl.agent import load_agent
+
+    agent = load_agent(cfg.agent, cfg.tasks[0], cfg.agent_step)
+    if agent.action_repeat != cfg.action_repeat:
+        raise ConfigError(f"action_repeat {cfg.action_repeat} differs from agent {cfg.agent!r}'s "
+                          f"({agent.action_repeat}: it acts every {agent.action_repeat} env steps); set "
+                          f"action_repeat={agent.action_repeat}")
+    return agent
+
+
+def episode_source(cfg: CollectConfig, task: str, spec: PolicySpec, agent=None) -> EpisodeSource:
+    """The env and policy of ``task``'s shards: the agent's planner in its training env (seen
+    through ``action_repeat``), or MetaWorld's scripted expert mix. Refuses episodes longer than
+    the env allows."""
+    if agent is not None:
+        from a2a_jax.rl.agent import planner_carry, planner_policy
+
+        env = ActionRepeatEnv(make_task_env(task), cfg.action_repeat)
+        source = EpisodeSource(env, planner_policy(agent.told, agent.step), planner_carry(agent, cfg.batch_size))
+    else:
+        source = EpisodeSource(make_env(MetaWorldConfig(task=task, physics=cfg.physics)),
+                               metaworld_policy(task, spec.p_expert))
+    limit = step_limit(source.env)
+    if cfg.max_steps * cfg.action_repeat > limit:
+        raise ConfigError(f"max_steps {cfg.max_steps} x action_repeat {cfg.action_repeat} exceeds {task}'s "
+                          f"episode limit of {limit} env steps")
+    return source
 
 
 # ------------------------------------------------------------------------------------- dataset
@@ -258,7 +337,7 @@ def counts(entries: list[dict]) -> dict:
 
 def build_manifest(cfg: CollectConfig, plans: list[ShardPlan], done: dict[str, dict]) -> dict:
     entries = [done[p.file] for p in plans if p.file in done]
-    prompts = {t: dataclasses.asdict(prompts_for(t)) for t in cfg.tasks}
+    prompts = {t: dataclasses.asdict(prompts_for(prompt_task(t))) for t in cfg.tasks}
     return {"format": FORMAT, "version": VERSION, "config": recorded_config(cfg), "prompts": prompts,
             "counts": counts(entries), "complete": len(entries) == len(plans),
             "expected_shards": len(plans), "shards": entries}
@@ -273,8 +352,10 @@ def finished_shards(root: pathlib.Path, cfg: CollectConfig) -> dict[str, dict]:
     want = recorded_config(cfg)
     if manifest["config"] != want:
         diff = sorted(k for k in want if manifest["config"].get(k) != want[k])
+        hint = (f"; its agent checkpoint was step {manifest['config'].get('agent_step')}: pass that agent_step= to "
+                "finish it" if diff == ["agent_step"] else "")
         raise DatasetError(f"{str(root)!r} holds a dataset collected with another config (differs in {diff}); "
-                           "choose another out= or delete it")
+                           f"choose another out= or delete it{hint}")
     done = {}
     for entry in manifest["shards"]:
         if (root / entry["file"]).is_file():  # a missing one is recollected
@@ -286,6 +367,10 @@ def finished_shards(root: pathlib.Path, cfg: CollectConfig) -> dict[str, dict]:
 def collect(cfg: CollectConfig, log: Callable[[str], None] = print) -> list[ShardReport]:
     """Collects (or resumes) the dataset ``cfg`` describes under ``cfg.out``."""
     validate(cfg)
+    agent = load_expert_agent(cfg) if cfg.agent else None
+    if agent is not None:
+        cfg = dataclasses.replace(cfg, agent_step=agent.step)  # recorded: a resume must use this checkpoint
+        log(f"[collect] expert: TD-MPC agent {cfg.agent} ({agent.task}, agent step {agent.step}), eval-mode planning")
     root = pathlib.Path(cfg.out)
     root.mkdir(parents=True, exist_ok=True)
     for stale in remove_temp_files(root):
@@ -300,13 +385,10 @@ def collect(cfg: CollectConfig, log: Callable[[str], None] = print) -> list[Shar
             log(f"[collect] {plan.file}: done before, skipped")
             continue
         t0 = time.perf_counter()
-        env = make_env(MetaWorldConfig(task=plan.task, physics=cfg.physics))
-        if cfg.max_steps > env.max_path_length:
-            raise ConfigError(f"max_steps {cfg.max_steps} exceeds {plan.task}'s max path length {env.max_path_length}")
-        arrays = run_episodes(env, metaworld_policy(plan.task, plan.policy.p_expert),
-                              shard_key(cfg.seed, plan.task, plan.policy.name, plan.index), cfg.batch_size,
-                              max_steps=cfg.max_steps, steps_after_success=cfg.steps_after_success,
-                              render=cfg.render, episodes=plan.episodes)
+        source = episode_source(cfg, plan.task, plan.policy, agent)
+        arrays = run_episodes(source.env, source.policy, shard_key(cfg.seed, plan.task, plan.policy.name, plan.index),
+                              cfg.batch_size, max_steps=cfg.max_steps, steps_after_success=cfg.steps_after_success,
+                              render=cfg.render, episodes=plan.episodes, carry=source.carry)
         write_npz(root / plan.file, arrays, cfg.compress)
         done[plan.file] = shard_entry(plan, arrays, root / plan.file)
         write_manifest(root, build_manifest(cfg, plans, done))

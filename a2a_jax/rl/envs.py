@@ -76,3 +76,38 @@ def step_repeat(env, state, action, repeat: int):
 def first_env(state, n: int = 1):
     """The first ``n`` envs of a batched state (for rendering a few rollouts)."""
     return jax.tree.map(lambda x: x[:n] if hasattr(x, "shape") and x.ndim > 0 else x, state)
+
+
+def obs_dim(env) -> int:
+    """The observation width of ``env``: its ``obs_dim``, else the shape of its reset (traced, not run)."""
+    dim = getattr(env, "obs_dim", None)
+    if dim is None:
+        dim = jax.eval_shape(lambda key: env.reset(key, 1), jax.random.key(0)).obs.shape[-1]
+    return int(dim)
+
+
+def step_limit(env) -> int:
+    """Env steps an episode may last: ``max_path_length`` (MetaWorld, point mass) or ``episode_length``
+    (DMC control steps)."""
+    limit = getattr(env, "max_path_length", None) or getattr(env, "episode_length", None)
+    if limit is None:
+        raise ValueError(f"env {env!r} has neither max_path_length nor episode_length")
+    return int(limit)
+
+
+class ActionRepeatEnv:
+    """``env`` as TD-MPC acts in it: one :meth:`step` = ``repeat`` env steps of one action
+    (:func:`step_repeat`; ``reward`` their sum, ``success`` the last step's); ``reset``,
+    ``render`` and every other attribute are ``env``'s."""
+
+    def __init__(self, env, repeat: int):
+        if repeat < 1:
+            raise ValueError(f"action repeat must be >= 1, got {repeat}")
+        self.env, self.repeat = env, repeat
+
+    def step(self, state, action):
+        state, reward, _ = step_repeat(self.env, state, action, self.repeat)
+        return state.replace(reward=reward)
+
+    def __getattr__(self, name):
+        return getattr(self.env, name)
