@@ -35,13 +35,15 @@ Arrays are channels-last latents ``(B, F, h, w, 4)``, ``t`` int32 ``(B,)``; ε̂
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import jax
 import jax.numpy as jnp
+from jax.sharding import Mesh
 
 from a2a_jax.diffusion.sampling import EpsFn
 from a2a_jax.diffusion.schedule import NoiseSchedule, assert_same_schedule
+from a2a_jax.parallel import local_devices, map_shards
 
 EpsPair = tuple[jax.Array, jax.Array]
 # pair_fn(x_t, t, cond) -> (eps_cond, eps_uncond): one batched model call gives both.
@@ -205,22 +207,39 @@ def composed_eps_fn(
     return eps_fn, jittable
 
 
+def sharded_score_model(replicas: Sequence[ScoreModel], mesh: Mesh) -> ScoreModel:
+    """One ScoreModel over a replica per local device of ``mesh`` (a model JAX cannot trace, e.g.
+    torch behind DLPack): ``x_t`` and ``t`` are split over the mesh, device i's rows go to
+    ``replicas[i]`` with ``cond[i]`` (``cond``: a tuple of the replicas' conds, each for its
+    device's rows), and the ε pairs come back split over the mesh. One replica on one device
+    is the unsharded model."""
+    first = replicas[0]
+    if len(replicas) != len(local_devices(mesh)):
+        raise ValueError(f"{len(replicas)} replicas of {first.name!r} for the {len(local_devices(mesh))} local devices")
+
+    def pair_fn(x_t, t, cond):
+        return map_shards(lambda i, x, tt: replicas[i].pair_fn(x, tt, cond[i]), mesh, x_t, t)
+
+    return dataclasses.replace(first, pair_fn=pair_fn, jittable=False)
+
+
 def indomain_score_model(model, params: Any, schedule: NoiseSchedule) -> ScoreModel:
     """The in-domain UNet (a2a_jax.models.indomain_unet) as a jittable ScoreModel.
 
-    ``cond = {"frame": (B, h, w, 4), "text": (B, L, D)}``; one call on 2B with the text zeroed
-    (``drop_text``) for the second half gives ``(eps_cond, eps_uncond)``.
+    ``cond = {"frame": (B, h, w, 4), "text": (B, L, D)}``; one call on 2B rows, each sample's
+    conditional row followed by its unconditional one (text zeroed, ``drop_text``), gives
+    ``(eps_cond, eps_uncond)``. Interleaving keeps a batch split over devices local to each device.
     """
     from a2a_jax.models.indomain_unet import drop_text, eps_fn
 
     single = eps_fn(model, params)
+    pairs = lambda c, u: jnp.stack([c, u], 1).reshape((-1,) + c.shape[1:])  # (B, ...) x 2 -> (2B, ...)
 
     @jax.jit
     def pair_fn(x_t, t, cond):
-        both = jax.tree.map(lambda c, u: jnp.concatenate([c, u]), cond, drop_text(cond))
-        eps = single(jnp.concatenate([x_t, x_t]), jnp.concatenate([t, t]), both)
-        eps_c, eps_u = jnp.split(eps, 2)
-        return eps_c, eps_u
+        eps = single(pairs(x_t, x_t), pairs(t, t), jax.tree.map(pairs, cond, drop_text(cond)))
+        eps = eps.reshape((-1, 2) + eps.shape[1:])
+        return eps[:, 0], eps[:, 1]
 
     c = model.config
     return ScoreModel(

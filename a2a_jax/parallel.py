@@ -11,7 +11,7 @@ call :func:`initialize_distributed` first; ``jax.devices()`` then spans every ho
 from __future__ import annotations
 
 import os
-from typing import Any
+from typing import Any, Callable, Sequence
 
 import jax
 import numpy as np
@@ -39,9 +39,14 @@ def device_mesh(devices: int = 0) -> Mesh:
     return Mesh(np.asarray(available[:n]), (BATCH_AXIS,))
 
 
-def batch_sharding(mesh: Mesh) -> NamedSharding:
-    """Leading axis split over the mesh, the rest whole."""
-    return NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
+def batch_sharding(mesh: Mesh, axis: int = 0) -> NamedSharding:
+    """Axis ``axis`` (default the leading one) split over the mesh, the rest whole."""
+    return NamedSharding(mesh, PartitionSpec(*(None,) * axis, BATCH_AXIS))
+
+
+def constrain_batch(tree: Any, mesh: Mesh | None, axis: int = 0) -> Any:
+    """Inside ``jax.jit``: every leaf's axis ``axis`` split over ``mesh`` (nothing when None)."""
+    return tree if mesh is None else jax.lax.with_sharding_constraint(tree, batch_sharding(mesh, axis))
 
 
 def replicated(mesh: Mesh) -> NamedSharding:
@@ -68,3 +73,49 @@ def shard_batch(tree: Any, mesh: Mesh) -> Any:
 def replicate(tree: Any, mesh: Mesh) -> Any:
     """Puts a full copy of every leaf on every device of ``mesh``."""
     return jax.device_put(tree, replicated(mesh))
+
+
+# ------------------------------------------------- per-device work JAX cannot trace (torch replicas)
+
+
+def local_devices(mesh: Mesh) -> list[jax.Device]:
+    """The devices of ``mesh`` this process drives, in mesh order (all of them on one host)."""
+    return [d for d in mesh.devices.flat if d.process_index == jax.process_index()]
+
+
+def device_rows(mesh: Mesh, batch: int) -> list[slice]:
+    """Rows of a ``batch``-long leading axis held by each of :func:`local_devices` (``batch``
+    a multiple of the device count)."""
+    check_divisible(batch, mesh)
+    index = batch_sharding(mesh).addressable_devices_indices_map((batch,))
+    return [index[d][0] for d in local_devices(mesh)]
+
+
+def per_device(fn: Callable[..., Any], mesh: Mesh, *args: Any) -> list[Any]:
+    """``[fn(i, *pieces_i) for each local device i]``: every array in ``args`` is split over
+    ``mesh`` along its leading axis and ``pieces_i`` are device i's rows (single-device arrays
+    on that device). For work JAX cannot trace, e.g. one torch replica per device fed over
+    DLPack from the same device."""
+    args = shard_batch(args, mesh)
+    pieces = [{s.device: s.data for s in x.addressable_shards} for x in jax.tree.leaves(args)]
+    treedef = jax.tree.structure(args)
+    return [fn(i, *jax.tree.unflatten(treedef, [p[d] for p in pieces])) for i, d in enumerate(local_devices(mesh))]
+
+
+def gather_shards(outputs: Sequence[Any], mesh: Mesh) -> Any:
+    """The inverse of :func:`per_device`: per-device pytrees (leading axis = that device's rows,
+    in :func:`local_devices` order) -> one pytree of arrays split over ``mesh``."""
+    devices, sharding = local_devices(mesh), batch_sharding(mesh)
+
+    def assemble(*pieces):
+        pieces = [jax.device_put(p, d) for p, d in zip(pieces, devices)]
+        shape = (pieces[0].shape[0] * mesh.devices.size,) + pieces[0].shape[1:]
+        return jax.make_array_from_single_device_arrays(shape, sharding, pieces)
+
+    return jax.tree.map(assemble, *outputs)
+
+
+def map_shards(fn: Callable[..., Any], mesh: Mesh, *args: Any) -> Any:
+    """:func:`per_device` then :func:`gather_shards`: ``fn(i, *pieces_i)`` returns device i's rows
+    of the result (any device: they are moved to device i), assembled split over ``mesh``."""
+    return gather_shards(per_device(fn, mesh, *args), mesh)

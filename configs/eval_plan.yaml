@@ -31,3 +31,4 @@ sample_seed: 0
 gif_envs: 1
 out_dir: outputs/eval_plan
 merge: []
+devices: 1                  # envs split over this many devices (0: all), one torch AnimateDiff replica per device

@@ -46,7 +46,7 @@ import torch
 
 from a2a_jax.composition import ScoreModel
 from a2a_jax.diffusion.schedule import NoiseSchedule, make_schedule
-from ports.dlpack import jax_to_torch, torch_to_jax
+from ports.dlpack import jax_to_torch, torch_device, torch_to_jax
 
 NEGATIVE_PROMPT = "bad quality, worse quality"
 DTYPES = {"float16": torch.float16, "bfloat16": torch.bfloat16, "float32": torch.float32}
@@ -280,6 +280,23 @@ def _load_lora(pipeline, lora: str, adapter_name: str, what: str) -> None:
     if importlib.util.find_spec("peft") is None:
         raise ImportError("loading a LoRA needs peft: pip install peft")
     pipeline.load_lora_weights(str(folder), weight_name=weight_name, adapter_name=adapter_name)
+
+
+def replica_devices(mesh, device: str = "auto") -> list[torch.device]:
+    """The torch device of the replica serving each local JAX device of ``mesh``: that device's
+    own (``ports.dlpack.torch_device``: ``cuda:<id>`` for GPU i, ``cpu`` for every CPU device)
+    when ``device`` is "auto", else ``device`` for all."""
+    from a2a_jax.parallel import local_devices
+
+    return [torch_device(d) if device == "auto" else torch.device(device) for d in local_devices(mesh)]
+
+
+def load_animatediff_replicas(cfg: AnimateDiffConfig, mesh) -> list[AnimateDiff]:
+    """One model per local device of ``mesh`` (for ``a2a_jax.composition.sharded_score_model``),
+    on :func:`replica_devices`; devices mapped to the same torch device share one load."""
+    devices = replica_devices(mesh, cfg.device)
+    loaded = {d: load_animatediff(dataclasses.replace(cfg, device=str(d))) for d in dict.fromkeys(devices)}
+    return [loaded[d] for d in devices]
 
 
 def load_stable_diffusion(cfg: AnimateDiffConfig) -> AnimateDiff:

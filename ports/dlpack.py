@@ -59,3 +59,13 @@ def data_pointer(x) -> int:
     if isinstance(x, torch.Tensor):
         return x.data_ptr()
     return x.unsafe_buffer_pointer()
+
+
+def torch_device(device: jax.Device) -> torch.device:
+    """The torch device sharing memory with JAX ``device`` over DLPack: ``cpu`` for a CPU device
+    (every fake CPU device is the one host), ``cuda:<local id>`` for a GPU."""
+    if device.platform == "cpu":
+        return torch.device("cpu")
+    if device.platform in ("gpu", "cuda", "rocm"):
+        return torch.device("cuda", device.local_hardware_id)
+    raise ValueError(f"no torch device for JAX device {device} (platform {device.platform!r})")

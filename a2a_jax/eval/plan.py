@@ -37,8 +37,9 @@ from a2a_jax.diffusion.sampling import SamplerConfig
 from a2a_jax.diffusion.schedule import schedule_from_config
 from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
 from a2a_jax.eval.plan_tables import aggregate, markdown, merge_rows, read_rows, write_rows, write_tables
-from a2a_jax.planning.codec import CODECS, animatediff_codec, standin_codec, text_embedder
-from a2a_jax.planning.planner import OraclePlanner, PlanModel, VideoPlanner, closed_loop
+from a2a_jax.parallel import device_mesh
+from a2a_jax.planning.codec import CODECS, animatediff_codec, sharded_codec, standin_codec, text_embedder
+from a2a_jax.planning.planner import OraclePlanner, PlanModel, VideoPlanner, closed_loop, sharded_plan_model
 from a2a_jax.prompts import prompt_table, prompts_for
 from ports.render import RenderConfig
 
@@ -82,6 +83,7 @@ class EvalPlanConfig:
     gif_envs: int = 1  # rollouts per (method, task) drawn into the GIF
     out_dir: str = "outputs/eval_plan"
     merge: tuple[str, ...] = ()  # other results.jsonl files to fold into the table
+    devices: int = 1  # envs split over this many devices (0: all; a2a_jax.parallel), one torch replica each
 
 
 # --------------------------------------------------------------------------- checks (no env work)
@@ -105,6 +107,10 @@ def validate(cfg: EvalPlanConfig) -> None:
         raise ConfigError(f"methods need distinct names, got {names}")
     if not cfg.seeds or cfg.rollouts < 1 or cfg.max_steps < 1:
         raise ConfigError(f"need seeds, rollouts >= 1 and max_steps >= 1; got {cfg.seeds}, {cfg.rollouts}, {cfg.max_steps}")
+    n_devices = len(jax.devices()) if cfg.devices == 0 else cfg.devices
+    if len(cfg.seeds) * cfg.rollouts % max(n_devices, 1):
+        raise ConfigError(f"{len(cfg.seeds)} seeds x {cfg.rollouts} rollouts = {len(cfg.seeds) * cfg.rollouts} envs "
+                          f"do not split over devices={cfg.devices} ({n_devices}); use a multiple of {n_devices} envs")
     if cfg.codec not in CODECS:
         raise ConfigError(f"codec must be one of {CODECS}, got {cfg.codec!r}")
     missing = [] if has_checkpoint(cfg.idm) else [f"inverse dynamics run {cfg.idm!r} (train one: a2a train-idm)"]
@@ -173,24 +179,29 @@ def animatediff_plan_model(ad) -> PlanModel:
     return PlanModel(animatediff_score_model(ad), cond, leading_frames=int(ad.controlnet is not None))
 
 
-def build_planner(cfg: EvalPlanConfig, method: PlanMethod, env, task: str, n_envs: int, models: dict):
+def build_planner(cfg: EvalPlanConfig, method: PlanMethod, env, task: str, n_envs: int, models: dict, mesh):
     comp = method.composition()
     if comp is None:
         return OraclePlanner(env, task, cfg.render, cfg.oracle_horizon)
-    return VideoPlanner(comp, models.get("small"), models.get("large"), models["codec"], cfg.sampler, [task] * n_envs)
+    return VideoPlanner(comp, models.get("small"), models.get("large"), models["codec"], cfg.sampler, [task] * n_envs,
+                        mesh)
 
 
-def load_method(cfg: EvalPlanConfig, method: PlanMethod) -> dict:
+def load_method(cfg: EvalPlanConfig, method: PlanMethod, mesh=None) -> dict:
+    """The method's models; AnimateDiff (and its VAE codec) as one torch replica per device of
+    ``mesh`` (default: one device)."""
     comp = method.composition()
     if comp is None:
         return {}
+    mesh = mesh if mesh is not None else device_mesh(1)
     models = {}
     if method.large_kind == "animatediff" and (comp.uses_large or cfg.codec == "animatediff"):
-        from ports.animatediff import load_animatediff
+        from ports.animatediff import load_animatediff_replicas
 
-        ad = load_animatediff(animatediff_config(method.large))
-        models["large"] = animatediff_plan_model(ad)
-        models["codec"] = animatediff_codec(ad) if cfg.codec == "animatediff" else standin_codec()
+        ads = load_animatediff_replicas(animatediff_config(method.large), mesh)
+        models["large"] = sharded_plan_model([animatediff_plan_model(ad) for ad in ads], mesh)
+        models["codec"] = sharded_codec([animatediff_codec(ad) for ad in ads], mesh) if cfg.codec == "animatediff" \
+            else standin_codec()
     else:
         models["codec"] = standin_codec()
         if comp.uses_large:
@@ -236,18 +247,19 @@ def evaluate(cfg: EvalPlanConfig, log: Callable[[str], None] = print) -> dict:
     idm_fn = idm_action_fn(idm_model, idm_params)
     rows = merge_rows(*[read_rows(p) for p in cfg.merge], read_rows(out / "results.jsonl"))
     n = len(cfg.seeds) * cfg.rollouts
+    mesh = device_mesh(cfg.devices)
     for method in cfg.methods:
-        models = load_method(cfg, method)
+        models = load_method(cfg, method, mesh)
         for task in cfg.tasks:
             t0 = time.perf_counter()
             env = make_env(MetaWorldConfig(task=task, physics=cfg.physics))
             if cfg.max_steps > env.max_path_length:
                 raise ConfigError(f"max_steps {cfg.max_steps} exceeds {task}'s max path length {env.max_path_length}")
-            planner = build_planner(cfg, method, env, task, n, models)
+            planner = build_planner(cfg, method, env, task, n, models, mesh)
             state = reset_seeds(env, task, cfg.seeds, cfg.rollouts)
             key = jax.random.fold_in(jax.random.PRNGKey(cfg.sample_seed), zlib.crc32(task.encode()) & 0x7FFFFFFF)
             res = closed_loop(env, planner, idm_fn, state, key, max_steps=cfg.max_steps, render=cfg.render,
-                              record=min(cfg.gif_envs, n), log=lambda s: log(f"[eval-plan] {method.name} {task} {s}"))
+                              record=min(cfg.gif_envs, n), mesh=mesh, log=lambda s: log(f"[eval-plan] {method.name} {task} {s}"))
             seen = prompts_for(task).seen
             new = [{"method": method.name, "task": task, "seen": seen, "seed": int(cfg.seeds[i // cfg.rollouts]),
                     "rollout": i % cfg.rollouts, "success": bool(res.first_success[i] > 0),

@@ -84,6 +84,16 @@ def animatediff_codec(ad) -> FrameCodec:
                       ad.vae_scale_factor)
 
 
+def sharded_codec(replicas: Sequence[FrameCodec], mesh) -> FrameCodec:
+    """A codec made of one replica per local device of ``mesh`` (a torch VAE per device): frames
+    or latents are split over the mesh and device i's rows go through ``replicas[i]``."""
+    from a2a_jax.parallel import map_shards
+
+    first = replicas[0]
+    per = lambda fn_name: lambda x: map_shards(lambda i, piece: getattr(replicas[i], fn_name)(piece), mesh, x)
+    return FrameCodec(first.name, per("encode"), per("decode"), first.factor)
+
+
 def standin_text(prompts: Sequence[str], length: int, dim: int) -> np.ndarray:
     """float32 (B, length, dim): a fixed unit-normal array per prompt (seeded by its CRC32)."""
     return np.stack([np.random.default_rng(zlib.crc32(p.encode())).standard_normal((length, dim)).astype(np.float32)

@@ -7,6 +7,11 @@ frame, first planned frame) into the action, execute it, repeat until every env 
 or ``max_steps`` (the official loop, one env at a time, stops each rollout at its success; here
 a finished env keeps stepping with the batch and its first success is what counts).
 
+Devices: the B envs are split over the devices of ``mesh`` (:mod:`a2a_jax.parallel`; default
+one device): the env state, frames, latents and DDIM state are batch-sharded, a JAX score
+model runs jitted over them (GSPMD: same result as one device), a torch model runs as one
+replica per device (:func:`sharded_plan_model`), each fed its device's envs over DLPack.
+
 Planners share one signature, ``plan(state, frames uint8 (B, H, W, 3), key) -> uint8
 (B, P, H, W, 3)``:
 
@@ -25,10 +30,12 @@ from typing import Any, Callable, Sequence
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh
 
-from a2a_jax.composition import CompositionConfig, ScoreModel, composed_eps_fn, composed_frames
+from a2a_jax.composition import CompositionConfig, ScoreModel, composed_eps_fn, composed_frames, sharded_score_model
 from a2a_jax.diffusion.sampling import SamplerConfig, ddim_sample
 from a2a_jax.envs.metaworld.experts import expert_action
+from a2a_jax.parallel import check_divisible, device_mesh, device_rows, per_device, shard_batch
 from a2a_jax.planning.codec import FrameCodec
 from ports.render import RenderConfig
 
@@ -44,6 +51,18 @@ class PlanModel:
     leading_frames: int = 0
 
 
+def sharded_plan_model(replicas: Sequence[PlanModel], mesh: Mesh) -> PlanModel:
+    """A PlanModel made of one replica per local device of ``mesh`` (a torch model, each replica
+    on its device's torch device): device i's envs are conditioned and scored by ``replicas[i]``."""
+    score = sharded_score_model([r.score for r in replicas], mesh)
+
+    def cond(frame_latent, tasks):
+        rows = device_rows(mesh, len(tasks))
+        return tuple(per_device(lambda i, lat: replicas[i].cond(lat, tasks[rows[i]]), mesh, frame_latent))
+
+    return PlanModel(score, cond, replicas[0].leading_frames)
+
+
 class ComposedVideoModel:
     """The composed score of an adaptation method with what every sampler of it needs: the
     ``eps_fn`` of ``composed_eps_fn(composition, small, large)``, the sampled frame count, the large
@@ -52,7 +71,7 @@ class ComposedVideoModel:
     None: the composition holds w."""
 
     def __init__(self, composition: CompositionConfig, small: PlanModel | None, large: PlanModel | None,
-                 codec: FrameCodec, sampler: SamplerConfig):
+                 codec: FrameCodec, sampler: SamplerConfig, mesh: Mesh | None = None):
         if sampler.guidance is not None:
             raise ValueError(f"sampler.guidance must be null (composition.guidance sets w), got {sampler.guidance}")
         small = small if composition.uses_small else None
@@ -64,6 +83,7 @@ class ComposedVideoModel:
             raise ValueError(f"large model {large.score.name!r} has {large.score.num_frames} frames with {self.lead} "
                              f"leading observation frame(s), the small one {small.score.num_frames}: they do not align")
         self.composition, self.small, self.large, self.codec, self.sampler = composition, small, large, codec, sampler
+        self.mesh = mesh
         self.schedule = (small or large).score.schedule
         self.latent_hw = tuple((large or small).score.latent_hw)
 
@@ -85,22 +105,25 @@ class ComposedVideoModel:
                              f"(render at {self.latent_hw[0] * f}x{self.latent_hw[1] * f})")
 
     def cond(self, frame_latent: jax.Array, tasks: Sequence[str]) -> dict:
-        """``{"small": ..., "large": ...}`` for the models in use, from frame latents (B, h, w, 4)."""
+        """``{"small": ..., "large": ...}`` for the models in use, from frame latents (B, h, w, 4);
+        with a mesh, a JAX model's cond is split over it (a replicated model's is per device already)."""
         cond = {}
-        if self.small is not None:
-            cond["small"] = self.small.cond(frame_latent, tuple(tasks))
-        if self.large is not None:
-            cond["large"] = self.large.cond(frame_latent, tuple(tasks))
+        for name, m in (("small", self.small), ("large", self.large)):
+            if m is not None:
+                c = m.cond(frame_latent, tuple(tasks))
+                cond[name] = shard_batch(c, self.mesh) if self.mesh is not None and m.score.jittable else c
         return cond
 
 
 class VideoPlanner(ComposedVideoModel):
-    """Samples plans for the B envs of ``tasks`` with the composed model and DDIM (``sampler``)."""
+    """Samples plans for the B envs of ``tasks`` with the composed model and DDIM (``sampler``),
+    the envs split over ``mesh`` (default: one device; B a multiple of its size)."""
 
     def __init__(self, composition: CompositionConfig, small: PlanModel | None, large: PlanModel | None,
-                 codec: FrameCodec, sampler: SamplerConfig, tasks: Sequence[str]):
-        super().__init__(composition, small, large, codec, sampler)
+                 codec: FrameCodec, sampler: SamplerConfig, tasks: Sequence[str], mesh: Mesh | None = None):
+        super().__init__(composition, small, large, codec, sampler, mesh if mesh is not None else device_mesh(1))
         self.tasks = tuple(tasks)
+        check_divisible(len(self.tasks), self.mesh, "envs")
         self._sample = self.compiled(self.ddim)
 
     @property
@@ -113,8 +136,9 @@ class VideoPlanner(ComposedVideoModel):
         self.check_frames(H, W)
         if len(self.tasks) != B:
             raise ValueError(f"planner was built for {len(self.tasks)} envs, got {B} frames")
-        latent = self.codec.encode(jnp.asarray(frames)[:, None])[:, 0]
+        latent = self.codec.encode(shard_batch(frames[:, None], self.mesh))[:, 0]
         x_T = jax.random.normal(key, (B, self.frames, *self.latent_hw, latent.shape[-1]), jnp.float32)
+        x_T = shard_batch(x_T, self.mesh)
         x0 = self._sample(x_T, self.cond(latent, self.tasks))[:, self.lead:]  # drop the regenerated observation frame(s)
         return np.asarray(self.codec.decode(x0))
 
@@ -152,11 +176,16 @@ class LoopResult:
 
 
 def closed_loop(env, planner, idm_fn: Callable, state, key: jax.Array, *, max_steps: int,
-                render: RenderConfig, record: int = 0, log: Callable[[str], None] | None = None) -> LoopResult:
-    """Runs the closed loop from the batched env ``state`` (see the module docstring).
+                render: RenderConfig, record: int = 0, log: Callable[[str], None] | None = None,
+                mesh: Mesh | None = None) -> LoopResult:
+    """Runs the closed loop from the batched env ``state`` (see the module docstring), the envs
+    split over ``mesh`` (default: the planner's, else one device).
 
-    ``idm_fn(frame, next_frame) -> action (B, 4)``. Step ``t`` samples with ``fold_in(key, t)``.
+    ``idm_fn(frame, next_frame) -> action (B, A)``. Step ``t`` samples with ``fold_in(key, t)``.
     """
+    mesh = mesh if mesh is not None else getattr(planner, "mesh", None)
+    mesh = mesh if mesh is not None else device_mesh(1)
+    state = shard_batch(state, mesh)
     n = state.obs.shape[0]
     first = np.full(n, -1)
     frames = env.render(jax.device_get(state), render)
@@ -164,7 +193,7 @@ def closed_loop(env, planner, idm_fn: Callable, state, key: jax.Array, *, max_st
     t = 0
     while t < max_steps and (first < 0).any():
         plan = planner.plan(state, frames, jax.random.fold_in(key, t))
-        action = idm_fn(jnp.asarray(frames), jnp.asarray(plan[:, 0]))
+        action = idm_fn(*shard_batch((frames, plan[:, 0]), mesh))
         state = env.step(state, action)
         t += 1
         host = jax.device_get(state)

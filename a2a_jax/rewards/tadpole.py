@@ -23,6 +23,11 @@ i.e. the paper's ε̃ at guidance α = 1 and α = 0 — (L_c, L_u) for vanilla/f
 (S_c, S_u) for indomain, (S_c + γ L_c, S_u) for pa, (L_c + γ S_c, L_u) for ipa (the official
 reward code's ``adapted_noise_pred_text`` and unconditional branch). The in-domain model is
 conditioned on the clean latent of the frame before the window (official ``avdc_cond``).
+
+Devices: with a ``mesh`` (:mod:`a2a_jax.parallel`) the B episodes are split over its devices and
+each device scores its own episodes' windows, ``windows_per_call`` per device per model call
+(a JAX model jitted over the split batch; a torch model as one replica per device,
+:func:`a2a_jax.composition.sharded_score_model`, whose ``make_cond`` gives each replica its cond).
 """
 
 from __future__ import annotations
@@ -34,10 +39,12 @@ from typing import Any, Callable
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh
 
 from a2a_jax.composition import CompositionConfig, EpsPairFn, ScoreModel, _check_pair, _models_for, compose
 from a2a_jax.diffusion.sampling import add_noise
 from a2a_jax.diffusion.schedule import NoiseSchedule
+from a2a_jax.parallel import check_divisible, shard_batch
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,7 +58,7 @@ class TadpoleConfig:
     alignment_scale: float = 1000.0
     recon_scale: float = 1000.0
     sparse_scale: float = 1.0  # MetaWorld success bonus; 0 for DMC (no success signal)
-    windows_per_call: int = 8  # windows scored per model call (memory knob; results do not depend on it)
+    windows_per_call: int = 8  # windows per device per model call (memory knob; results do not depend on it)
 
     def __post_init__(self):
         if self.context_window < 2 or self.stride < 1 or self.noise_range < 1 or self.windows_per_call < 1:
@@ -198,12 +205,13 @@ def composed_reward_model(cfg: CompositionConfig, small: ScoreModel | None, larg
 
 
 def tadpole_rewards(model: RewardModel, cfg: TadpoleConfig, latents: jax.Array, success: jax.Array,
-                    t: jax.Array, noise: jax.Array) -> jax.Array:
+                    t: jax.Array, noise: jax.Array, mesh: Mesh | None = None) -> jax.Array:
     """Step rewards (B, L) of B episodes.
 
     ``latents`` (B, L+1, h, w, C): o_0 (reset frame) … o_L; ``success`` (B, L) (after each step);
     ``t`` (B,) the episodes' noise levels; ``noise`` (B, W, n, h, w, C) the windows' ε₀
-    (:func:`episode_noise`). Windows of all envs are scored ``windows_per_call`` at a time.
+    (:func:`episode_noise`). Windows are scored ``windows_per_call`` at a time on each device of
+    ``mesh`` (None: where the inputs are), the episodes split over it (B a multiple of its size).
     """
     n, s = cfg.context_window, cfg.stride
     if model.frames is not None and model.frames != n:
@@ -216,11 +224,15 @@ def tadpole_rewards(model: RewardModel, cfg: TadpoleConfig, latents: jax.Array, 
     if noise.shape[:3] != (b, w, n) or success.shape != (b, length) or t.shape != (b,):
         raise ValueError(f"for {b} episodes of {length} steps with {w} windows of {n}: need noise (B, W, n, ...), "
                          f"success (B, L), t (B,); got {noise.shape}, {success.shape}, {t.shape}")
-    windows = latents[:, idx].reshape((b * w, n) + latents.shape[2:])
-    prev = latents[:, np.maximum(ends - n + 1, 0)].reshape((b * w,) + latents.shape[2:])
-    flat_noise = noise.reshape(windows.shape)
-    flat_t = jnp.repeat(t, w)
-    score = _score_chunks(model, cfg, windows, prev, flat_noise, flat_t).reshape(b, w, n)
+    if mesh is not None:
+        check_divisible(b, mesh, "episodes")
+        latents, success, t, noise = shard_batch((latents, success, t, noise), mesh)
+    devices = 1 if mesh is None else mesh.devices.size
+    # (devices, windows of that device's episodes, ...): episode-major, so each device's rows are its own
+    windows = latents[:, idx].reshape((devices, b // devices * w, n) + latents.shape[2:])
+    prev = latents[:, np.maximum(ends - n + 1, 0)].reshape(windows.shape[:2] + latents.shape[2:])
+    per_device = (noise.reshape(windows.shape), jnp.repeat(t, w).reshape(windows.shape[:2]))
+    score = _score_chunks(model, cfg, windows, prev, *per_device).reshape(b, w, n)
     weights = jnp.asarray(step_weights(length, n, s), jnp.float32)
     steps = jnp.asarray(np.maximum(idx - 1, 0))
     rewards = jnp.zeros((b, length)).at[:, steps].add(score * weights)
@@ -228,12 +240,14 @@ def tadpole_rewards(model: RewardModel, cfg: TadpoleConfig, latents: jax.Array, 
 
 
 def _score_chunks(model, cfg, windows, prev, noise, t):
-    m, k = windows.shape[0], cfg.windows_per_call
+    """Inputs (devices, m, ...): ``windows_per_call`` rows of every device per model call -> (devices, m, n)."""
+    d, m, k = windows.shape[0], windows.shape[1], cfg.windows_per_call
     pad = (-m) % k
-    padded = [jnp.concatenate([a, jnp.repeat(a[-1:], pad, 0)]) if pad else a for a in (windows, prev, noise, t)]
+    padded = [jnp.concatenate([a, jnp.repeat(a[:, -1:], pad, 1)], 1) if pad else a for a in (windows, prev, noise, t)]
     fn = _chunk_fn(model, cfg)
-    chunks = [fn(*(a[i:i + k] for a in padded)) for i in range(0, m + pad, k)]
-    return jnp.concatenate(chunks)[:m]
+    flat = lambda a: a.reshape((d * a.shape[1],) + a.shape[2:])
+    chunks = [fn(*(flat(a[:, i:i + k]) for a in padded)) for i in range(0, m + pad, k)]
+    return jnp.concatenate([c.reshape((d, -1) + c.shape[1:]) for c in chunks], 1)[:, :m]
 
 
 @functools.cache
@@ -246,9 +260,9 @@ def _chunk_fn(model: RewardModel, cfg: TadpoleConfig):
 
 
 def episode_rewards(model: RewardModel, cfg: TadpoleConfig, latents: jax.Array, success: jax.Array,
-                    key: jax.Array) -> jax.Array:
+                    key: jax.Array, mesh: Mesh | None = None) -> jax.Array:
     """:func:`tadpole_rewards` with the episode noise drawn from ``key``."""
     b, length = success.shape
     n_windows = len(window_ends(length, cfg.context_window, cfg.stride))
     t, noise = episode_noise(cfg, key, b, n_windows, latents.shape[2:])
-    return tadpole_rewards(model, cfg, latents, success, t, noise)
+    return tadpole_rewards(model, cfg, latents, success, t, noise, mesh)

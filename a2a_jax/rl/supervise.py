@@ -20,6 +20,13 @@ Outputs, per task and seed, under ``out_dir/<task>/<method>/seed_<k>``: ``config
 ``ckpt_every`` rounds), ``metrics.jsonl`` (one row per round; rows past the restored checkpoint are
 dropped on resume), ``eval.jsonl``, ``rollout_<step>.gif``, ``result.json``. ``resume=true``
 continues a killed run bit-exactly: every random draw of round r comes from ``fold_in(seed, r)``.
+
+``devices=N`` (0: all) runs data parallel on N devices (:mod:`a2a_jax.parallel`): the envs of a
+round and of an evaluation are split over them, TD-MPC plans each device's envs there, TADPoLe
+scores each device's episodes there (a torch model as one replica per device), and every
+update splits its batch over them with the agent and replay buffer replicated (gradients
+averaged by XLA). ``n_envs``, ``eval_episodes`` and ``tdmpc.batch_size`` must be multiples of N;
+the result equals one device's within float tolerance.
 """
 
 from __future__ import annotations
@@ -36,9 +43,11 @@ import jax.numpy as jnp
 import numpy as np
 import orbax.checkpoint as ocp
 import yaml
+from jax.sharding import Mesh
 
 from a2a_jax.composition import CompositionConfig
 from a2a_jax.config import ConfigError, load_cli_config, load_config, to_dict
+from a2a_jax.parallel import check_divisible, device_mesh, map_shards, replicate, shard_batch
 from a2a_jax.report import markdown_table
 from a2a_jax.rewards.tadpole import RewardModel, TadpoleConfig, episode_rewards, resolve_noise_level
 from a2a_jax.rl import tdmpc
@@ -100,11 +109,20 @@ class SuperviseConfig:
     resume: bool = False
     ckpt_every: int = 10  # rounds
     keep_checkpoints: int = 2
+    devices: int = 1  # data parallel over this many devices (0: all; see the module docstring)
 
     def __post_init__(self):
         if self.n_envs < 1 or self.episode_length <= self.tdmpc.horizon or self.action_repeat < 1:
             raise ValueError(f"need n_envs >= 1, episode_length > horizon, action_repeat >= 1; got "
                              f"{self.n_envs}, {self.episode_length}, {self.action_repeat}")
+
+    def mesh(self) -> Mesh:
+        """The device mesh of ``devices``, after checking that every batch splits over it."""
+        mesh = device_mesh(self.devices)
+        for what, size in (("n_envs", self.n_envs), ("eval_episodes", self.eval_episodes),
+                           ("tdmpc.batch_size", self.tdmpc.batch_size)):
+            check_divisible(size, mesh, what)
+        return mesh
 
     @property
     def steps_per_round(self) -> int:
@@ -118,7 +136,8 @@ class SuperviseConfig:
 @dataclasses.dataclass(frozen=True)
 class RewardSource:
     """What a TADPoLe run needs besides the env: the (composed) model and the frame encoder
-    ``encode(frames uint8 (B, H, W, 3)) -> latents (B, h, w, 4)``."""
+    ``encode(frames uint8 (B, H, W, 3)) -> latents (B, h, w, 4)`` (built for the run's devices:
+    :func:`reward_source_from_config` takes the mesh)."""
 
     model: RewardModel
     encode: Callable[[np.ndarray], jax.Array]
@@ -129,15 +148,17 @@ class RewardSource:
 
 def run_episodes(env, told: tdmpc.TOLD, params, key, *, n_envs: int, length: int, repeat: int, step: int,
                  eval_mode: bool, random_actions: bool = False, frame_fn: Callable | None = None,
-                 gif_envs: int = 0, gif_config=None) -> dict[str, Any]:
-    """N episodes with the planner (or uniform random actions). Returns ``obs`` (N, L+1, D),
+                 gif_envs: int = 0, gif_config=None, mesh: Mesh | None = None) -> dict[str, Any]:
+    """N episodes with the planner (or uniform random actions), the envs split over ``mesh``
+    (default: one device; ``params`` replicated on it). Returns ``obs`` (N, L+1, D),
     ``action`` (N, L, A), ``reward`` (N, L) ground truth, ``success`` (N, L), and ``latents``
     (N, L+1, h, w, 4) when ``frame_fn(state)`` is given, ``gif`` (L+1, g, H, W, 3) for ``gif_envs``."""
     adim = told.action_dim
+    mesh = mesh if mesh is not None else device_mesh(1)
     k_reset, k_plan, k_rand = jax.random.split(key, 3)
-    state = env.reset(k_reset, n_envs)
+    state = shard_batch(env.reset(k_reset, n_envs), mesh)
     horizon = tdmpc.planning_horizon(told.cfg, step)
-    prev_mean = jnp.zeros((n_envs, told.cfg.horizon, adim))
+    prev_mean = shard_batch(jnp.zeros((n_envs, told.cfg.horizon, adim)), mesh)
     obs, actions, rewards, success, latents, gif = [state.obs], [], [], [], [], []
     if frame_fn is not None:
         latents.append(frame_fn(state))
@@ -146,6 +167,7 @@ def run_episodes(env, told: tdmpc.TOLD, params, key, *, n_envs: int, length: int
     for t in range(length):
         if random_actions:
             action = jax.random.uniform(jax.random.fold_in(k_rand, t), (n_envs, adim), minval=-1.0, maxval=1.0)
+            action = shard_batch(action, mesh)
         else:
             action, prev_mean = tdmpc.plan(told, params, state.obs, prev_mean, jnp.bool_(t == 0), step,
                                            jax.random.fold_in(k_plan, t), horizon=horizon, eval_mode=eval_mode)
@@ -167,13 +189,15 @@ def run_episodes(env, told: tdmpc.TOLD, params, key, *, n_envs: int, length: int
     return out
 
 
-def evaluate(env, told, params, cfg: SuperviseConfig, key, step: int, gif_envs: int = 0) -> dict[str, Any]:
+def evaluate(env, told, params, cfg: SuperviseConfig, key, step: int, gif_envs: int = 0,
+             mesh: Mesh | None = None) -> dict[str, Any]:
     """Success rate (%) at the last step, success at any step (%), mean ground-truth return."""
     from ports.render import RenderConfig
 
     gif_config = RenderConfig(height=cfg.gif_size, width=cfg.gif_size) if domain_of(cfg.tasks[0]) == "metaworld" else None
     ep = run_episodes(env, told, params, key, n_envs=cfg.eval_episodes, length=cfg.episode_length,
-                      repeat=cfg.action_repeat, step=step, eval_mode=True, gif_envs=gif_envs, gif_config=gif_config)
+                      repeat=cfg.action_repeat, step=step, eval_mode=True, gif_envs=gif_envs, gif_config=gif_config,
+                      mesh=mesh)
     success = np.asarray(ep["success"])
     out = {"step": step, "success_rate": 100.0 * float(success[:, -1].mean()),
            "success_any": 100.0 * float(success.max(1).mean()), "return": float(np.asarray(ep["reward"]).sum(1).mean())}
@@ -226,13 +250,15 @@ def train_run(cfg: SuperviseConfig, task: str, seed: int, run_dir: pathlib.Path,
     """Trains (or resumes) one seed on one task; see the module docstring."""
     if cfg.reward.source == "tadpole" and source is None:
         raise ValueError("reward source 'tadpole' needs a RewardSource (model + frame encoder)")
+    mesh = cfg.mesh()
     env = make_task_env(task)
     k_init, key = jax.random.split(jax.random.key(seed))
     state0 = env.reset(jax.random.key(0), 1)
     told = tdmpc.TOLD(cfg.tdmpc, int(state0.obs.shape[-1]), action_dim(env))
     capacity = min(cfg.max_buffer_size, cfg.rounds * cfg.steps_per_round)
-    agent = tdmpc.init_agent(told, k_init)
-    replay = tdmpc.init_replay(capacity, told.obs_dim, told.action_dim)
+    # agent and replay replicated on the mesh (restores keep these shardings)
+    agent = replicate(tdmpc.init_agent(told, k_init), mesh)
+    replay = replicate(tdmpc.init_replay(capacity, told.obs_dim, told.action_dim), mesh)
     progress = {"round": jnp.zeros((), jnp.int32), "updates": jnp.zeros((), jnp.int32)}
     run_dir.mkdir(parents=True, exist_ok=True)
     mgr = checkpoint_manager(run_dir, cfg.keep_checkpoints)
@@ -272,13 +298,14 @@ def train_run(cfg: SuperviseConfig, task: str, seed: int, run_dir: pathlib.Path,
             k_ep, k_reward, k_update, k_eval = jax.random.split(k_round, 4)
             ep = run_episodes(env, told, agent.params, k_ep, n_envs=cfg.n_envs, length=cfg.episode_length,
                               repeat=cfg.action_repeat, step=step, eval_mode=False,
-                              random_actions=step < cfg.tdmpc.seed_steps, frame_fn=frame_fn)
+                              random_actions=step < cfg.tdmpc.seed_steps, frame_fn=frame_fn, mesh=mesh)
             if source is None:
                 reward = ep["reward"]
             else:
-                reward = episode_rewards(source.model, tadpole_cfg, ep["latents"], ep["success"], k_reward)
+                reward = episode_rewards(source.model, tadpole_cfg, ep["latents"], ep["success"], k_reward, mesh)
             tdmpc.check_capacity(replay, per_round)
             replay = tdmpc.add_episodes(replay, ep["obs"], ep["action"], reward, horizon=cfg.tdmpc.horizon)
+            replay = replicate(replay, mesh)  # the new rows came split over the mesh
             collected = step + per_round
             metrics: dict[str, Any] = {}
             if collected >= cfg.tdmpc.seed_steps:
@@ -289,7 +316,7 @@ def train_run(cfg: SuperviseConfig, task: str, seed: int, run_dir: pathlib.Path,
                                      "tdmpc.seed_steps or lower tdmpc.batch_size")
                 while updates < collected:
                     agent, replay, metrics = tdmpc.update(told, agent, replay, jax.random.fold_in(k_update, updates),
-                                                          num_updates=per_round)
+                                                          num_updates=per_round, mesh=mesh)
                     updates += per_round
             row = {"step": collected, "round": r, "episode_reward": float(jnp.mean(reward.sum(1))),
                    "episode_gt_reward": float(jnp.mean(ep["reward"].sum(1))),
@@ -304,7 +331,8 @@ def train_run(cfg: SuperviseConfig, task: str, seed: int, run_dir: pathlib.Path,
             _jsonl_append(metrics_path, row)
             last = r == cfg.rounds - 1
             if last or collected // cfg.eval_every > step // cfg.eval_every:
-                ev = evaluate(env, told, agent.params, cfg, k_eval, collected, gif_envs=cfg.gif_episodes if last else 0)
+                ev = evaluate(env, told, agent.params, cfg, k_eval, collected, gif_envs=cfg.gif_episodes if last else 0,
+                              mesh=mesh)
                 gif = ev.pop("gif", None)
                 if gif is not None:
                     from a2a_jax.envs.demo import write_video
@@ -357,6 +385,11 @@ def results_table(results: Sequence[dict]) -> str:
 # ----------------------------------------------------------------------------- reward model
 
 
+def prompt_task(task: str) -> str:
+    """Env task name -> prompt-table name (``metaworld-door-open`` -> ``door-open``, ``dmc-dog-walk`` -> ``dog-walk``)."""
+    return task.removeprefix("metaworld-").removeprefix("dmc-")
+
+
 def indomain_text_embedding(path: str, prompt: str) -> jax.Array:
     """(1, L, D) text embedding of ``prompt`` from a latent-cache-format ``.npz`` (prompts, text_emb)."""
     from a2a_jax.train.indomain import load_latent_cache
@@ -367,15 +400,16 @@ def indomain_text_embedding(path: str, prompt: str) -> jax.Array:
     return jnp.asarray(bank.text[bank.prompts.index(prompt)][None])
 
 
-def reward_source_from_config(cfg: RewardConfig, task: str) -> RewardSource:
+def reward_source_from_config(cfg: RewardConfig, task: str, mesh: Mesh | None = None) -> RewardSource:
     """Loads the model(s) of ``cfg.composition``: the in-domain run (``indomain_dir``; its prompt's
     text embedding from ``indomain_text``, default the run's training cache) and AnimateDiff /
     AnimateLCM (``large``: ports.animatediff.AnimateDiffConfig fields; ``num_frames`` = the context
-    window). The SD VAE of the large model encodes frames (posterior mean); in-domain-only runs
-    load it from ``large`` too (the in-domain model lives on SD latents)."""
-    from a2a_jax.composition import indomain_score_model
+    window) as one torch replica per device of ``mesh`` (default: one device). The SD VAE of the
+    large model encodes frames (posterior mean), each device's frames by its replica; in-domain-only
+    runs load it from ``large`` too (the in-domain model lives on SD latents)."""
+    from a2a_jax.composition import indomain_score_model, sharded_score_model
     from a2a_jax.diffusion.schedule import schedule_from_config
-    from a2a_jax.prompts import prompt_task, prompts_for
+    from a2a_jax.prompts import prompts_for
     from a2a_jax.rewards.tadpole import composed_reward_model
     from a2a_jax.train.indomain import load_indomain
     from ports import animatediff as ad_port
@@ -391,18 +425,25 @@ def reward_source_from_config(cfg: RewardConfig, task: str) -> RewardSource:
         small_text = indomain_text_embedding(cfg.indomain_text or icfg.data.path, prompts.in_domain)
     if not cfg.large.get("base"):
         raise ValueError("TADPoLe rewards need reward.large.base (the SD 1.5 / AnimateDiff folder: its VAE encodes frames)")
-    ad = ad_port.load_animatediff(ad_port.AnimateDiffConfig(**{**cfg.large, "num_frames": n}))
-    large = ad_port.animatediff_score_model(ad) if comp.uses_large else None
+    mesh = mesh if mesh is not None else device_mesh(1)
+    ads = ad_port.load_animatediff_replicas(ad_port.AnimateDiffConfig(**{**cfg.large, "num_frames": n}), mesh)
+    large = sharded_score_model([ad_port.animatediff_score_model(ad) for ad in ads], mesh) if comp.uses_large else None
     prompt = cfg.prompt or prompts.animatediff
-    conds: dict[int, Any] = {}
+    conds: dict[tuple[int, int], Any] = {}
 
-    def large_cond(m: int):
-        if m not in conds:
-            conds[m] = ad_port.animatediff_cond(ad, [prompt] * m)
-        return conds[m]
+    def replica_cond(ad, rows: int):
+        if (id(ad), rows) not in conds:
+            conds[id(ad), rows] = ad_port.animatediff_cond(ad, [prompt] * rows)
+        return conds[id(ad), rows]
+
+    def large_cond(m: int):  # m windows split over the mesh: each replica's cond for its rows
+        return tuple(replica_cond(ad, m // mesh.devices.size) for ad in ads)
+
+    def encode(frames):
+        return map_shards(lambda i, f: ad_port.encode_frames(ads[i], f[:, None])[:, 0], mesh, np.asarray(frames))
 
     model = composed_reward_model(comp, small, large, small_text=small_text, large_cond=large_cond)
-    return RewardSource(model, lambda frames: ad_port.encode_frames(ad, np.asarray(frames)[:, None])[:, 0])
+    return RewardSource(model, encode)
 
 
 def supervise(cfg: SuperviseConfig, source_for: Callable[[str], RewardSource | None] | None = None) -> list[dict]:
@@ -412,7 +453,7 @@ def supervise(cfg: SuperviseConfig, source_for: Callable[[str], RewardSource | N
         if cfg.reward.source == "ground_truth":
             source = None
         else:
-            source = source_for(task) if source_for is not None else reward_source_from_config(cfg.reward, task)
+            source = source_for(task) if source_for is not None else reward_source_from_config(cfg.reward, task, cfg.mesh())
         for seed in cfg.seeds:
             run_dir = pathlib.Path(cfg.out_dir) / task / cfg.reward.method / f"seed_{seed}"
             res = train_run(cfg, task, seed, run_dir, source)

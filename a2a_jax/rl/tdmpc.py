@@ -5,6 +5,11 @@ Shapes: observations (B, obs_dim) float32, actions (B, action_dim) in [-1, 1]. P
 written for one env and vmapped over the N envs of the batched MJX env API; an update is one
 gradient step on a batch of ``batch_size`` sub-trajectories of ``horizon + 1`` steps.
 
+Devices (:mod:`a2a_jax.parallel`): planning runs jitted on envs split over a mesh (pass
+batch-sharded ``obs`` / ``prev_mean`` and replicated params); ``update(..., mesh=)`` splits each
+sampled batch over the mesh with the agent and replay replicated, so XLA averages the gradients
+across devices (an all-reduce) and every device applies the same step.
+
 Defaults are the paper's hyperparameter table (= the official TD-MPC config): horizon 5, 512
 samples, 64 elites, 5% policy trajectories, momentum 0.1, temperature 0.5, min std 0.05,
 discount 0.99, PER α 0.6 / β 0.4, λ (rho) 0.5, loss coefficients reward 0.5 / value 0.1 /
@@ -31,6 +36,9 @@ import jax
 import jax.numpy as jnp
 import optax
 from flax import struct
+from jax.sharding import Mesh
+
+from a2a_jax.parallel import check_divisible, constrain_batch
 
 
 @dataclasses.dataclass(frozen=True)
@@ -283,10 +291,13 @@ def sample_batch(cfg: TDMPCConfig, replay: Replay, key: jax.Array):
 # ------------------------------------------------------------------------------------ update
 
 
-def _update(told: TOLD, agent: AgentState, replay: Replay, key: jax.Array) -> tuple[AgentState, Replay, dict]:
+def _update(told: TOLD, agent: AgentState, replay: Replay, key: jax.Array,
+            mesh: Mesh | None = None) -> tuple[AgentState, Replay, dict]:
     cfg = told.cfg
     k_sample, k_td, k_pi = jax.random.split(key, 3)
     idx, weights, obs, next_obs, action, reward = sample_batch(cfg, replay, k_sample)
+    weights, obs = constrain_batch((weights, obs), mesh)  # data parallel: batch axis over the mesh
+    next_obs, action, reward = constrain_batch((next_obs, action, reward), mesh, axis=1)
     horizon = cfg.horizon
     rho = cfg.rho ** jnp.arange(horizon, dtype=jnp.float32)
     params, target = agent.params, agent.target_params
@@ -351,14 +362,19 @@ def _update(told: TOLD, agent: AgentState, replay: Replay, key: jax.Array) -> tu
     return AgentState(new_params, target, opt_state, pi_opt_state, agent.updates + 1), replay, metrics
 
 
-@functools.partial(jax.jit, static_argnames=("told", "num_updates"), donate_argnums=(1, 2))
-def update(told: TOLD, agent: AgentState, replay: Replay, key: jax.Array, *, num_updates: int):
+@functools.partial(jax.jit, static_argnames=("told", "num_updates", "mesh"), donate_argnums=(1, 2))
+def update(told: TOLD, agent: AgentState, replay: Replay, key: jax.Array, *, num_updates: int,
+           mesh: Mesh | None = None):
     """``num_updates`` consecutive TD-MPC updates (one ``lax.scan``); update u draws its batch and
-    noise from ``fold_in(key, u)``. Returns (agent, replay, metrics of the last update)."""
+    noise from ``fold_in(key, u)``. With ``mesh`` (agent and replay replicated on it) each batch is
+    split over its devices (``batch_size`` a multiple of their count). Returns (agent, replay,
+    metrics of the last update)."""
+    if mesh is not None:
+        check_divisible(told.cfg.batch_size, mesh, "tdmpc.batch_size")
 
     def body(carry, u):
         a, r = carry
-        a, r, m = _update(told, a, r, jax.random.fold_in(key, u))
+        a, r, m = _update(told, a, r, jax.random.fold_in(key, u), mesh)
         return (a, r), m
 
     (agent, replay), metrics = jax.lax.scan(body, (agent, replay), jnp.arange(num_updates))
