@@ -385,11 +385,6 @@ def results_table(results: Sequence[dict]) -> str:
 # ----------------------------------------------------------------------------- reward model
 
 
-def prompt_task(task: str) -> str:
-    """Env task name -> prompt-table name (``metaworld-door-open`` -> ``door-open``, ``dmc-dog-walk`` -> ``dog-walk``)."""
-    return task.removeprefix("metaworld-").removeprefix("dmc-")
-
-
 def indomain_text_embedding(path: str, prompt: str) -> jax.Array:
     """(1, L, D) text embedding of ``prompt`` from a latent-cache-format ``.npz`` (prompts, text_emb)."""
     from a2a_jax.train.indomain import load_latent_cache
@@ -409,7 +404,7 @@ def reward_source_from_config(cfg: RewardConfig, task: str, mesh: Mesh | None = 
     runs load it from ``large`` too (the in-domain model lives on SD latents)."""
     from a2a_jax.composition import indomain_score_model, sharded_score_model
     from a2a_jax.diffusion.schedule import schedule_from_config
-    from a2a_jax.prompts import prompts_for
+    from a2a_jax.prompts import prompt_task, prompts_for
     from a2a_jax.rewards.tadpole import composed_reward_model
     from a2a_jax.train.indomain import load_indomain
     from ports import animatediff as ad_port
