@@ -10,7 +10,9 @@ call :func:`initialize_distributed` first; ``jax.devices()`` then spans every ho
 
 from __future__ import annotations
 
+import functools
 import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Callable, Sequence
 
 import jax
@@ -91,15 +93,28 @@ def device_rows(mesh: Mesh, batch: int) -> list[slice]:
     return [index[d][0] for d in local_devices(mesh)]
 
 
-def per_device(fn: Callable[..., Any], mesh: Mesh, *args: Any) -> list[Any]:
+@functools.cache
+def _threads(n: int) -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(n, thread_name_prefix="per_device")
+
+
+def per_device(fn: Callable[..., Any], mesh: Mesh, *args: Any, concurrent: bool | None = None) -> list[Any]:
     """``[fn(i, *pieces_i) for each local device i]``: every array in ``args`` is split over
     ``mesh`` along its leading axis and ``pieces_i`` are device i's rows (single-device arrays
     on that device). For work JAX cannot trace, e.g. one torch replica per device fed over
-    DLPack from the same device."""
+    DLPack from the same device. ``concurrent`` (default: on for several accelerators) runs the
+    calls in one thread each, so that a call waiting for its device does not hold back the
+    others; CPU devices share the host's cores, so there the calls run one after another."""
     args = shard_batch(args, mesh)
+    devices = local_devices(mesh)
     pieces = [{s.device: s.data for s in x.addressable_shards} for x in jax.tree.leaves(args)]
     treedef = jax.tree.structure(args)
-    return [fn(i, *jax.tree.unflatten(treedef, [p[d] for p in pieces])) for i, d in enumerate(local_devices(mesh))]
+    calls = [functools.partial(fn, i, *jax.tree.unflatten(treedef, [p[d] for p in pieces])) for i, d in enumerate(devices)]
+    if concurrent is None:
+        concurrent = len(devices) > 1 and devices[0].platform != "cpu"
+    if not concurrent:
+        return [call() for call in calls]
+    return list(_threads(len(calls)).map(lambda call: call(), calls))
 
 
 def gather_shards(outputs: Sequence[Any], mesh: Mesh) -> Any:
@@ -115,7 +130,7 @@ def gather_shards(outputs: Sequence[Any], mesh: Mesh) -> Any:
     return jax.tree.map(assemble, *outputs)
 
 
-def map_shards(fn: Callable[..., Any], mesh: Mesh, *args: Any) -> Any:
+def map_shards(fn: Callable[..., Any], mesh: Mesh, *args: Any, concurrent: bool | None = None) -> Any:
     """:func:`per_device` then :func:`gather_shards`: ``fn(i, *pieces_i)`` returns device i's rows
     of the result (any device: they are moved to device i), assembled split over ``mesh``."""
-    return gather_shards(per_device(fn, mesh, *args), mesh)
+    return gather_shards(per_device(fn, mesh, *args, concurrent=concurrent), mesh)

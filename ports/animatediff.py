@@ -32,6 +32,7 @@ embeddings are repeated per frame, (2B·F, 77, D), ``[cond; uncond]``, as UNetMo
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import gzip
 import importlib.util
@@ -476,15 +477,16 @@ def animatediff_score_model(ad: AnimateDiff, name: str = "animatediff") -> Score
 
     @torch.no_grad()
     def pair_fn(x_t: jax.Array, t: jax.Array, cond: dict):
-        x = jax_to_torch(x_t).to(ad.device).permute(0, 4, 1, 2, 3).to(ad.dtype)  # (B, 4, F, h, w)
-        tt = jax_to_torch(t.astype(jax.numpy.int32)).to(ad.device)
-        if graphed is not None:
-            eps = graphed(x, tt, *(cond[k] for k in _COND_KEYS if k in cond))
-        else:
-            eps = unet_pair(ad, x, tt, cond)
-        eps = eps.permute(0, 2, 3, 4, 1).to(torch.float32, memory_format=torch.contiguous_format)
-        eps_c, eps_u = eps.chunk(2)
-        return torch_to_jax(eps_c), torch_to_jax(eps_u)
+        with torch.cuda.device(ad.device) if ad.device.type == "cuda" else contextlib.nullcontext():  # graphs, streams
+            x = jax_to_torch(x_t).to(ad.device).permute(0, 4, 1, 2, 3).to(ad.dtype)  # (B, 4, F, h, w)
+            tt = jax_to_torch(t.astype(jax.numpy.int32)).to(ad.device)
+            if graphed is not None:
+                eps = graphed(x, tt, *(cond[k] for k in _COND_KEYS if k in cond))
+            else:
+                eps = unet_pair(ad, x, tt, cond)
+            eps = eps.permute(0, 2, 3, 4, 1).to(torch.float32, memory_format=torch.contiguous_format)
+            eps_c, eps_u = eps.chunk(2)
+            return torch_to_jax(eps_c), torch_to_jax(eps_u)
 
     return ScoreModel(
         name=name, schedule=ad.schedule, num_frames=ad.cfg.num_frames,

@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import threading
 
 import numpy as np
 import pytest
@@ -130,7 +131,7 @@ def _four_planning(tmp: str) -> dict:
     from a2a_jax.diffusion.sampling import SamplerConfig
     from a2a_jax.envs.pointmass import make_env
     from a2a_jax.eval.plan import animatediff_plan_model
-    from a2a_jax.parallel import device_mesh, local_devices, shard_batch
+    from a2a_jax.parallel import device_mesh, local_devices, map_shards, shard_batch
     from a2a_jax.planning.codec import animatediff_codec, sharded_codec, standin_codec
     from a2a_jax.planning.idm import ConvEncoderConfig, IDMConfig, InverseDynamics, init_idm
     from a2a_jax.planning.planner import VideoPlanner, closed_loop, sharded_plan_model
@@ -141,6 +142,17 @@ def _four_planning(tmp: str) -> dict:
     assert len(jax.devices()) == 4
     out = {}
     mesh1, mesh4 = device_mesh(1), device_mesh(4)
+    # concurrent per-device calls: all four wait at one barrier (one after another, the first would time out)
+    barrier, threads = threading.Barrier(4, timeout=60), set()
+
+    def meet(i, rows):
+        barrier.wait()
+        threads.add(threading.get_ident())
+        return rows * 10 + i
+
+    met = map_shards(meet, mesh4, np.arange(8.0), concurrent=True)
+    assert len(threads) == 4 and len(met.sharding.device_set) == 4
+    np.testing.assert_array_equal(np.asarray(met), [0, 10, 21, 31, 42, 52, 63, 73])
     sampler = SamplerConfig(num_steps=2, guidance=None)
     frames = np.random.default_rng(0).integers(0, 256, (4, 64, 64, 3), dtype=np.uint8)
 
@@ -193,11 +205,16 @@ def _four_planning(tmp: str) -> dict:
     out["vae_gap"] = _gap(latent1, latent4)
     x = jax.random.normal(jax.random.key(7), (4, cfg.num_frames, 8, 8, 4))
     t = jax.numpy.array([999, 700, 400, 100], jax.numpy.int32)
-    pair4 = sharded.score.pair_fn(x, t, sharded.cond(latent4, TASKS))
+    cond4 = sharded.cond(latent4, TASKS)
+    pair4 = sharded.score.pair_fn(x, t, cond4)
     pair1 = whole.score.pair_fn(x, t, whole.cond(latent1, TASKS))
     assert sorted(calls) == [(i, 1, [i]) for i in range(4)], calls  # replica i got device i's one env
     assert all(len(e.sharding.device_set) == 4 for e in pair4)
     out["eps_gap"] = max(_gap(a, b) for a, b in zip(pair1, pair4))
+    # the replicas called from one thread each (the default on several GPUs) give the same ε
+    threaded = map_shards(lambda i, xi, ti: replicas[i].score.pair_fn(xi, ti, cond4[i]), mesh4, x, t, concurrent=True)
+    out["threaded_eps_gap"] = max(_gap(a, b) for a, b in zip(pair4, threaded))
+    assert out["threaded_eps_gap"] < 1e-5
     swapped = whole.score.pair_fn(x, t, animatediff_cond(one, ["a red ball"] * 4, control_latents=latent1))
     out["eps_prompt_effect"] = _gap(pair1[0], swapped[0])
     assert out["vae_gap"] < 1e-4 and out["eps_gap"] < 3e-4 and out["eps_prompt_effect"] > 100 * out["eps_gap"]
