@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         result = getattr(importlib.import_module(module), func)(overrides)
-    except ConfigError as e:
+    except (ConfigError, FileNotFoundError) as e:  # bad config values, missing checkpoints / datasets
         print(f"a2a {verb}: {e}", file=sys.stderr)
         return 2
     return int(result or 0)
