@@ -55,19 +55,24 @@ def _block(tree):
     jax.tree.map(lambda x: x.block_until_ready() if hasattr(x, "block_until_ready") else x, tree)
 
 
+def random_replay(capacity: int, horizon: int, obs_dim: int = 39, action_dim: int = 4, length: int = 200) -> tdmpc.Replay:
+    """A replay buffer filled with random 200-step episodes (MetaWorld sizes by default)."""
+    replay = tdmpc.init_replay(capacity, obs_dim, action_dim)
+    episodes = capacity // length
+    rng = np.random.default_rng(0)
+    for start in range(0, episodes, 64):
+        n = min(64, episodes - start)
+        replay = tdmpc.add_episodes(replay, jnp.asarray(rng.standard_normal((n, length + 1, obs_dim), np.float32)),
+                                    jnp.asarray(rng.uniform(-1, 1, (n, length, action_dim)).astype(np.float32)),
+                                    jnp.asarray(rng.uniform(0, 1, (n, length)).astype(np.float32)), horizon=horizon)
+    return replay
+
+
 def time_tdmpc(cfg: tdmpc.TDMPCConfig, n_envs_list, capacity: int, updates_per_call: int, repeats: int):
     told = tdmpc.TOLD(cfg, 39, 4)
     agent = tdmpc.init_agent(told, jax.random.key(0))
     rows = []
-    replay = tdmpc.init_replay(capacity, 39, 4)
-    length = 200
-    episodes = capacity // length
-    rng = np.random.default_rng(0)
-    for start in range(0, episodes, 64):  # fill the buffer with random episodes
-        n = min(64, episodes - start)
-        replay = tdmpc.add_episodes(replay, jnp.asarray(rng.standard_normal((n, length + 1, 39), np.float32)),
-                                    jnp.asarray(rng.uniform(-1, 1, (n, length, 4)).astype(np.float32)),
-                                    jnp.asarray(rng.uniform(0, 1, (n, length)).astype(np.float32)), horizon=cfg.horizon)
+    replay = random_replay(capacity, cfg.horizon)
     agent, replay, m = tdmpc.update(told, agent, replay, jax.random.key(1), num_updates=updates_per_call)
     _block(m)
     t = time.perf_counter()
