@@ -255,30 +255,32 @@ def test_standin_codec_round_trip_is_the_block_mean():
 
 @pytest.mark.slow
 def test_oracle_planner_with_trained_idm_solves_drawer_open(tmp_path_factory):
-    """The closed loop with the expert's next frame as the plan and an IDM trained on 6 expert +
-    6 suboptimal drawer-open demos (64 px, 40 epochs): at least half of 4 fresh inits succeed
-    within 150 steps (measured: 2 of 4 by step 100; the expert itself needs ~90), through
-    `a2a eval-plan`'s runner (table, results, GIF). An untrained IDM solves none. ~10 min on a
-    2-core CPU (MJX compile, IDM training), hence slow."""
+    """The closed loop with the expert's next frame as the plan and an IDM trained on 8 expert +
+    8 suboptimal drawer-open demos (64 px, 40 epochs) solves at least 5 of 8 fresh inits (4 seeds
+    x 2 rollouts) within 200 steps, through `a2a eval-plan`'s runner (table, results, GIF); an
+    untrained IDM solves none. Measured: 6/8, first successes at 86-131 steps (the expert alone
+    ~90). The misses hover above the handle: the expert first aligns x and y within 6 cm, and
+    x is mostly depth from corner2, under a pixel per step at 64 px (held-out sign agreement of
+    the IDM's x action 0.7, y and z 0.95). ~10 min on a 2-core CPU, hence slow."""
     from a2a_jax.data.collect import CollectConfig, PolicySpec, collect
     from a2a_jax.eval.plan import EvalPlanConfig, PlanMethod, evaluate
     from ports.render import RenderConfig
 
     root = tmp_path_factory.mktemp("oracle")
     render = RenderConfig(height=64, width=64, fast=True)
-    collect(CollectConfig(out=str(root / "demos"), tasks=("drawer-open",), batch_size=2, max_steps=120,
-                          render=render, policies=(PolicySpec("expert", 1.0, 6), PolicySpec("suboptimal", 0.3, 6))),
+    collect(CollectConfig(out=str(root / "demos"), tasks=("drawer-open",), batch_size=4, max_steps=120,
+                          render=render, policies=(PolicySpec("expert", 1.0, 8), PolicySpec("suboptimal", 0.3, 8))),
             log=lambda s: None)
     cfg = load_config(IDMTrainConfig, "idm_tiny", [f"data.path={root / 'demos'}", f"out_dir={root / 'idm'}",
                                                     "epochs=40", "log_every=1000"])
     result = train_idm(cfg)
     assert np.mean(result.losses[-20:]) < 0.25 * np.mean(result.losses[:20])
-    ev = EvalPlanConfig(methods=(PlanMethod("oracle", "oracle"),), tasks=("drawer-open",), seeds=(100, 101),
-                        rollouts=2, max_steps=150, idm=str(root / "idm"), codec="standin", render=render,
+    ev = EvalPlanConfig(methods=(PlanMethod("oracle", "oracle"),), tasks=("drawer-open",), seeds=(100, 101, 102, 103),
+                        rollouts=2, max_steps=200, idm=str(root / "idm"), codec="standin", render=render,
                         out_dir=str(root / "eval"))
     table = evaluate(ev, log=lambda s: None)
     cell = table["cells"]["oracle"]["drawer-open"]
-    assert cell["successes"] >= 2, cell
+    assert cell["successes"] >= 5, cell
     assert (root / "eval" / "gifs" / "oracle" / "drawer-open.gif").stat().st_size > 0
     untrained = dataclasses.replace(cfg, epochs=0, out_dir=str(root / "idm0"))
     (root / "idm0").mkdir()
