@@ -8,6 +8,7 @@ so ``a2a tasks`` does not pay for JAX compilation or torch imports.
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 # verb -> ("module:function", one-line help). The function takes the argv overrides.
@@ -25,6 +26,9 @@ VERBS: dict[str, tuple[str, str]] = {
     "discriminate": ("a2a_jax.rewards.discriminate:cli_discriminate", "offline TADPoLe grid: expert vs poor video margin per setting"),
     "fvd": ("a2a_jax.eval.video_quality:cli_fvd", "FVD of free-form generation / continued denoising, methods x seen/unseen tasks"),
 }
+# verbs whose torch models (AnimateDiff, VAE, I3D) share the accelerator with JAX: JAX must not
+# preallocate 75% of its memory up front (XLA_PYTHON_CLIENT_PREALLOCATE; an explicit setting wins)
+SHARES_ACCELERATOR_WITH_TORCH = ("finetune", "dreambooth", "eval-plan", "quickstart", "supervise", "discriminate", "fvd")
 
 
 def usage() -> str:
@@ -43,6 +47,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"a2a: unknown verb {verb!r}\n\n{usage()}", file=sys.stderr)
         return 2
     module, func = VERBS[verb][0].split(":")
+    if verb in SHARES_ACCELERATOR_WITH_TORCH:
+        os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
     from a2a_jax.config import ConfigError
 
     try:
