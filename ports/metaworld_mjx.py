@@ -8,7 +8,13 @@ visual geoms and every body's inertia exactly as metaworld ships them, and edits
 
 * colliding cylinders become capsules of the same extent (boxes when squat);
 * colliding meshes with more than ``max_mesh_vertices`` vertices become their bounding box;
-* margins and gaps become 0;
+* margins and gaps become 0, and a sphere, capsule or box with a margin grows by it instead
+  (its contacts then start and push back where the margin's did). The fingers' 1 mm margin
+  shapes the grip. Measured with metaworld's peg-unplug-side expert, 30 episodes, 150 steps:
+  CPU MuJoCo, original model 28/30; margins zeroed 22/30; fingers grown 27/30. Keeping the
+  margins instead (MJX has them, except against meshes) gave MJX 17/30 from initial states
+  where CPU MuJoCo with the same model had 26/30: MJX's box-box contacts near the margin
+  flicker on and off;
 * robot-robot and robot-floor pairs are excluded (the arm is mocap-driven; the table is in
   between), leaving gripper-object, arm-object, object-object and object-scene pairs;
 * MJX's ``max_contact_points`` cap bounds the contact slots (``max_geom_pairs`` is off);
@@ -29,6 +35,10 @@ from ports.metaworld_ref import WELD_DATA
 
 _CYL, _CAP, _BOX, _MESH = (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE,
                            mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_MESH)
+# Which size entries a margin adds to: a contact is active, and pushes back, from ``margin``
+# away, as if the geom were that much bigger (radii; a box's half sizes, up to its corners).
+_GROWN_BY_MARGIN = {mujoco.mjtGeom.mjGEOM_SPHERE: np.array([1.0, 0.0, 0.0]),
+                    _CAP: np.array([1.0, 0.0, 0.0]), _BOX: np.ones(3)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,11 +98,12 @@ def convert(xml_path: str | pathlib.Path, options: ConvertOptions = ConvertOptio
     geoms = spec.geoms
     if len(geoms) != original.ngeom:
         raise RuntimeError(f"{xml_path}: spec has {len(geoms)} geoms, model {original.ngeom}")
-    report: dict = {"cylinder->capsule": [], "cylinder->box": [], "mesh->box": [], "margin->0": []}
+    report: dict = {"cylinder->capsule": [], "cylinder->box": [], "mesh->box": [],
+                    "margin->size": [], "margin->0": []}
     for g, geom in enumerate(geoms):
         if not _colliding(original, g):
             continue
-        name = original.geom(g).name or f"geom{g}@{original.body(original.geom_bodyid[g]).name}"
+        name = _geom_name(original, g)
         pos, quat, size = original.geom_pos[g], original.geom_quat[g], original.geom_size[g]
         gtype = original.geom_type[g]
         if gtype == _CYL:
@@ -110,8 +121,13 @@ def convert(xml_path: str | pathlib.Path, options: ConvertOptions = ConvertOptio
             geom.type, geom.meshname, geom.size = _BOX, "", half
             geom.pos, geom.quat = box_pos, quat
             report["mesh->box"].append(name)
-        if original.geom_margin[g] or original.geom_gap[g]:
-            report["margin->0"].append(name)
+        margin = original.geom_margin[g] - original.geom_gap[g]
+        if margin:
+            if geom.type in _GROWN_BY_MARGIN:
+                geom.size = np.asarray(geom.size) + margin * _GROWN_BY_MARGIN[geom.type]
+                report["margin->size"].append(name)
+            else:
+                report["margin->0"].append(name)
         geom.margin, geom.gap = 0.0, 0.0
 
     robot = robot_bodies(original)
@@ -143,6 +159,10 @@ def convert(xml_path: str | pathlib.Path, options: ConvertOptions = ConvertOptio
     mujoco.mj_setConst(model, data)
     reset_mocap_welds(model)  # after mj_setConst, which recomputes weld poses from qpos0
     return model, report
+
+
+def _geom_name(model: mujoco.MjModel, g: int) -> str:
+    return model.geom(g).name or f"geom{g}@{model.body(model.geom_bodyid[g]).name}"
 
 
 def _strip_visual_meshes(spec: mujoco.MjSpec, original: mujoco.MjModel) -> None:

@@ -7,6 +7,7 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 
 from a2a_jax.envs.metaworld.env import make_env
@@ -33,6 +34,46 @@ def reference_rollout(task: str, seed: int, steps: int):
                         "reward": float(reward), "info": dict(info),
                         "task_vars": {k: np.asarray(getattr(env, a), np.float64) for k, a in tv_names.items()}})
     return records
+
+
+def reference_expert_from_states(task: str, state, steps: int) -> np.ndarray:
+    """metaworld's scripted expert on CPU MuJoCo (the original model), one episode from each env
+    of a batched MJX ``State``: its physics state, model edits and task variables are moved into a
+    reference env (the reverse of :func:`compare`'s transfer). Returns (B,) 1-based first-success
+    env steps, -1 where none within ``steps``. Checks that each moved state gives the reference the
+    MJX observation, reward and success, so a task variable left stale would fail loudly."""
+    mjx_env = make_env(task)
+    tv_names = mjx_env.task.all_reference_vars()
+    ref, policy = make_reference_env(task, randomize=False), reference_policy(task)
+    action = np.zeros(4, np.float32)
+    one = jax.tree_util.tree_map(lambda x: np.asarray(x), state)
+    mjx_eval = jax.jit(jax.vmap(lambda d, tv, o: mjx_env.task.evaluate(mjx_env.sim, d, tv, o, jnp.asarray(action))))
+    mjx_reward, mjx_info = mjx_eval(state.data, state.task_vars, state.obs)
+    firsts = []
+    for i in range(one.obs.shape[0]):
+        ref.reset()
+        ref.model.body_pos[:], ref.model.site_pos[:] = one.edits.body_pos[i], one.edits.site_pos[i]
+        for field in ("qpos", "qvel", "mocap_pos", "mocap_quat", "ctrl"):
+            getattr(ref.data, field)[:] = getattr(one.data, field)[i]
+        for key, attr in tv_names.items():
+            setattr(ref, attr, np.asarray(one.task_vars[key][i], np.float64))
+        mujoco.mj_forward(ref.model, ref.data)
+        ref._prev_obs = ref._get_curr_obs_combined_no_goal()
+        obs = ref._get_obs()
+        np.testing.assert_allclose(obs, one.obs[i], atol=1e-4, err_msg=f"{task} env {i}: moved observation")
+        reward, info = ref.evaluate_state(obs, action)
+        np.testing.assert_allclose([reward, info["success"]], [mjx_reward[i], mjx_info["success"][i]], atol=1e-3,
+                                   err_msg=f"{task} env {i}: reward, success of the moved state")
+        first = -1
+        for t in range(steps):
+            policy_obs = obs.copy()
+            policy_obs[36:39] = ref._target_pos  # the expert scripts read the (hidden) goal
+            obs, _, _, _, info = ref.step(np.clip(policy.get_action(policy_obs), -1, 1))
+            if info["success"]:
+                first = t + 1
+                break
+        firsts.append(first)
+    return np.asarray(firsts)
 
 
 def stack(records):

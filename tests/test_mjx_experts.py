@@ -1,5 +1,5 @@
-"""The JAX experts succeed in MJX as metaworld's experts do on CPU MuJoCo, and the env
-flags bad input. CI runs two tasks; ``pytest -m slow`` all fourteen."""
+"""The JAX experts succeed in MJX as metaworld's experts do on CPU MuJoCo from the same initial
+states, and the env flags bad input. CI runs two tasks; ``pytest -m slow`` all fourteen."""
 
 import jax
 import jax.numpy as jnp
@@ -9,25 +9,10 @@ import pytest
 from a2a_jax.envs.metaworld.env import make_env
 from a2a_jax.envs.metaworld.rollout import expert_policy, first_success, rollout
 from a2a_jax.envs.metaworld.tasks import task_names
-from ports.metaworld_ref import make_reference_env, reference_policy
+from metaworld_harness import reference_expert_from_states
 
 N_SEEDS, STEPS = 10, 150
 CI_TASKS = ("drawer-open", "window-open")
-
-
-def reference_success_rate(task, n_seeds, steps):
-    hits = 0
-    for seed in range(n_seeds):
-        env, policy = make_reference_env(task, seed=seed), reference_policy(task)
-        obs, _ = env.reset()
-        for _ in range(steps):
-            policy_obs = obs.copy()
-            policy_obs[36:39] = env._target_pos  # the expert scripts read the (hidden) goal
-            obs, _, _, _, info = env.step(np.clip(policy.get_action(policy_obs), -1, 1))
-            if info["success"]:
-                hits += 1
-                break
-    return hits / n_seeds
 
 
 def _params():
@@ -40,9 +25,11 @@ def test_mjx_expert_success_matches_reference(task):
     state = env.reset(jax.random.PRNGKey(0), N_SEEDS)
     _, trace = rollout(env, expert_policy(task), state, STEPS)
     first = first_success(trace["success"])
-    mjx_rate = (first > 0).mean()
-    ref_rate = reference_success_rate(task, N_SEEDS, STEPS)
-    assert mjx_rate >= ref_rate - 0.05, f"{task}: MJX {mjx_rate:.0%} vs reference {ref_rate:.0%} ({first})"
+    # paired: metaworld's expert and physics from the same initial states (positions, hand pose)
+    ref_first = reference_expert_from_states(task, state, STEPS)
+    mjx_rate, ref_rate = (first > 0).mean(), (ref_first > 0).mean()
+    assert mjx_rate >= ref_rate - 0.05, \
+        f"{task}: MJX {mjx_rate:.0%} vs reference {ref_rate:.0%}; first successes MJX {first}, reference {ref_first}"
     assert not bool(np.asarray(trace["success"]).all()), "success from step 1 means a broken reward"
 
 
