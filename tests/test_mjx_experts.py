@@ -20,7 +20,7 @@ def _params():
 
 
 @pytest.mark.parametrize("task", _params())
-def test_mjx_expert_success_matches_reference(task):
+def test_mjx_expert_success_matches_reference(task, record_property):
     env = make_env(task)
     state = env.reset(jax.random.PRNGKey(0), N_SEEDS)
     _, trace = rollout(env, expert_policy(task), state, STEPS)
@@ -28,6 +28,7 @@ def test_mjx_expert_success_matches_reference(task):
     # paired: metaworld's expert and physics from the same initial states (positions, hand pose)
     ref_first = reference_expert_from_states(task, state, STEPS)
     mjx_rate, ref_rate = (first > 0).mean(), (ref_first > 0).mean()
+    record_property("first_success", {"mjx": first.tolist(), "reference": ref_first.tolist()})  # --junitxml
     assert mjx_rate >= ref_rate - 0.05, \
         f"{task}: MJX {mjx_rate:.0%} vs reference {ref_rate:.0%}; first successes MJX {first}, reference {ref_first}"
     assert not bool(np.asarray(trace["success"]).all()), "success from step 1 means a broken reward"
