@@ -141,6 +141,20 @@ def test_render_equals_dm_control_camera_0_and_natural_look_is_grass(task):
     assert green.mean() > 0.5
 
 
+
+def test_frames_stay_right_after_many_render_configs():
+    """Host renderers live as long as the process: with an evicting cache of 4, the fifth
+    config freed a GL context, and later frames came out garbled (measured: mean 192 vs 63)."""
+    env = make_env("dmc-humanoid-walk")
+    ref = dmc_ref.make_reference_env("dmc-humanoid-walk", seed=2)
+    ref.reset()
+    qpos = ref.physics.data.qpos[None]
+    base = env.default_render_config()
+    for size in (16, 24, 32, 40, 56):
+        env.render_qpos(qpos, dataclasses.replace(base, height=size, width=size))
+    np.testing.assert_array_equal(env.render_qpos(qpos, dataclasses.replace(base, height=72, width=72))[0],
+                                  ref.physics.render(72, 72, camera_id=0))
+
 # ---- MJX end to end ----
 def _mjx_rollout(task: str):
     env = make_env(task)

@@ -205,7 +205,7 @@ class DmcEnv:
         empty = np.zeros((qpos.shape[0], 0, 3)), np.zeros((qpos.shape[0], 0, 4))
         return renderer.render(qpos, *empty)
 
-    @functools.lru_cache(maxsize=4)
+    @functools.cache  # never evicted: freeing a renderer's GL context mid-process garbles the others' frames
     def _renderer(self, config):
         """A host renderer of the suite's own (visual) model; the MJX model shares its ids."""
         from ports.render import HostRenderer

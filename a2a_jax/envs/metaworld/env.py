@@ -148,7 +148,7 @@ class MetaWorldEnv:
         return renderer.render(state.data.qpos, state.data.mocap_pos, state.data.mocap_quat,
                                state.edits.body_pos, state.edits.site_pos)
 
-    @functools.lru_cache(maxsize=4)
+    @functools.cache  # never evicted: freeing a renderer's GL context mid-process garbles the others' frames
     def _renderer(self, config):
         import mujoco
 
