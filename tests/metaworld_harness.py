@@ -15,6 +15,14 @@ from a2a_jax.envs.metaworld.sim import ModelEdits
 from ports.metaworld_ref import make_reference_env, reference_policy, reference_state
 
 
+def reference_expert_action(env, policy, obs: np.ndarray) -> np.ndarray:
+    """metaworld's scripted ``policy`` action in the goal-hidden ``env``, clipped to [-1, 1]; the
+    policy is shown the true goal (obs[36:39]), since some scripts read it."""
+    policy_obs = obs.copy()
+    policy_obs[36:39] = env._target_pos
+    return np.clip(policy.get_action(policy_obs), -1, 1)
+
+
 def reference_rollout(task: str, seed: int, steps: int):
     """Rolls the goal-hidden reference env under its scripted policy (fed the true goal, since
     some policies read it) and records every post-step state with obs, action, reward, info."""
@@ -26,9 +34,7 @@ def reference_rollout(task: str, seed: int, steps: int):
     records = []
     tv_names = make_env(task).task.all_reference_vars()
     for _ in range(steps):
-        policy_obs = obs.copy()
-        policy_obs[36:39] = env._target_pos
-        action = np.clip(policy.get_action(policy_obs), -1, 1).astype(np.float32)
+        action = reference_expert_action(env, policy, obs).astype(np.float32)
         obs, reward, _, _, info = env.step(action)
         records.append({"state": reference_state(env), "obs": obs.copy(), "action": action,
                         "reward": float(reward), "info": dict(info),
@@ -66,9 +72,7 @@ def reference_expert_from_states(task: str, state, steps: int) -> np.ndarray:
                                    err_msg=f"{task} env {i}: reward, success of the moved state")
         first = -1
         for t in range(steps):
-            policy_obs = obs.copy()
-            policy_obs[36:39] = ref._target_pos  # the expert scripts read the (hidden) goal
-            obs, _, _, _, info = ref.step(np.clip(policy.get_action(policy_obs), -1, 1))
+            obs, _, _, _, info = ref.step(reference_expert_action(ref, policy, obs))
             if info["success"]:
                 first = t + 1
                 break
