@@ -1,5 +1,7 @@
 """The JAX experts succeed in MJX as metaworld's experts do on CPU MuJoCo from the same initial
-states, and the env flags bad input. CI runs two tasks; ``pytest -m slow`` all fourteen."""
+states, and the env flags bad input. CI runs two tasks on 10 envs for 150 steps (both experts
+finish within about 95); ``pytest -m slow`` runs the other twelve on 30 envs for metaworld's
+whole 500-step episode, where one flipped episode is 3.3 points, inside the 5-point tolerance."""
 
 import jax
 import jax.numpy as jnp
@@ -11,7 +13,8 @@ from a2a_jax.envs.metaworld.rollout import expert_policy, first_success, rollout
 from a2a_jax.envs.metaworld.tasks import task_names
 from metaworld_harness import reference_expert_from_states
 
-N_SEEDS, STEPS = 10, 150
+N_SEEDS, STEPS = 10, 150  # CI tasks
+SLOW_SEEDS = 30  # other tasks, whole episodes
 CI_TASKS = ("drawer-open", "window-open")
 
 
@@ -22,11 +25,12 @@ def _params():
 @pytest.mark.parametrize("task", _params())
 def test_mjx_expert_success_matches_reference(task, record_property):
     env = make_env(task)
-    state = env.reset(jax.random.PRNGKey(0), N_SEEDS)
-    _, trace = rollout(env, expert_policy(task), state, STEPS)
+    n_envs, steps = (N_SEEDS, STEPS) if task in CI_TASKS else (SLOW_SEEDS, env.max_path_length)
+    state = env.reset(jax.random.PRNGKey(0), n_envs)
+    _, trace = rollout(env, expert_policy(task), state, steps)
     first = first_success(trace["success"])
     # paired: metaworld's expert and physics from the same initial states (positions, hand pose)
-    ref_first = reference_expert_from_states(task, state, STEPS)
+    ref_first = reference_expert_from_states(task, state, steps)
     mjx_rate, ref_rate = (first > 0).mean(), (ref_first > 0).mean()
     record_property("first_success", {"mjx": first.tolist(), "reference": ref_first.tolist()})  # --junitxml
     assert mjx_rate >= ref_rate - 0.05, \
