@@ -98,6 +98,25 @@ def task_constants(task: str, attrs: tuple[str, ...] = ()) -> dict:
     return out
 
 
+def reset_workspace(task: str, n_resets: int = 64) -> dict:
+    """Where the reference env's reset can put things: the mocap's clip box (``mocap_low``,
+    ``mocap_high``, (3,)) and fixed orientation (``mocap_quat``, (4,)) and, over ``n_resets`` seeded resets, each body's ``body_pos`` range
+    (``body_pos_low``, ``body_pos_high``, (nbody, 3)) and whether its ``body_quat`` changes
+    (``body_turns``, (nbody,) bool)."""
+    env = make_reference_env(task, seed=0, randomize=True)
+    env.seeded_rand_vec = True  # positions from the env's seeded RNG, not numpy's global one
+    pos, quat = [], []
+    for _ in range(n_resets):
+        env.reset()
+        pos.append(env.model.body_pos.copy())
+        quat.append(env.model.body_quat.copy())
+    pos, quat = np.stack(pos), np.stack(quat)
+    return {"mocap_low": np.asarray(env.mocap_low, np.float64), "mocap_high": np.asarray(env.mocap_high, np.float64),
+            "mocap_quat": env.data.mocap_quat[0].copy(),
+            "body_pos_low": pos.min(0), "body_pos_high": pos.max(0),
+            "body_turns": np.ptp(quat, axis=0).max(-1) > 0}
+
+
 def reference_state(env) -> dict:
     """Physics state of a reference env: ``qpos``, ``qvel``, mocap, and the model fields
     metaworld edits at reset (``body_pos``, ``site_pos``)."""

@@ -36,6 +36,7 @@ class PhysicsConfig:
     max_geom_pairs: int = -1  # no broad-phase cap: see ports.metaworld_mjx.ConvertOptions
     max_contact_points: int = 32
     max_mesh_vertices: int = 64
+    cull_clearance: float = 0.01  # drop geom pairs never this close (m); < 0 keeps every pair
 
 
 @dataclasses.dataclass(frozen=True)
@@ -172,15 +173,15 @@ class MetaWorldEnv:
 @functools.cache
 def _cached_env(config: MetaWorldConfig) -> MetaWorldEnv:
     from ports.metaworld_mjx import ConvertOptions, convert
-    from ports.metaworld_ref import task_constants
+    from ports.metaworld_ref import reset_workspace, task_constants
 
     task = get_task(config.task)
     const = task_constants(config.task, task.attrs)
     p = config.physics
     options = ConvertOptions(max_mesh_vertices=p.max_mesh_vertices, solver_iterations=p.solver_iterations,
                              ls_iterations=p.ls_iterations, max_geom_pairs=p.max_geom_pairs,
-                             max_contact_points=p.max_contact_points)
-    mj_model, _ = convert(const["xml"], options)
+                             max_contact_points=p.max_contact_points, cull_clearance=p.cull_clearance)
+    mj_model, _ = convert(const["xml"], options, reset_workspace(config.task))
     const["hand_reset_steps"] = config.hand_reset_steps
     return MetaWorldEnv(task, Sim.create(mj_model, const, impl=p.impl), config)
 
