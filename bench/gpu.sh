@@ -24,7 +24,7 @@ stage() {  # stage NAME COMMAND...
 run_stage() {
   case $1 in
     env) stage env python3 bench/env_step.py --envs "${ENVS:-4096}" --steps "${STEPS:-50}" \
-           --physics "" "solver_iterations=4 ls_iterations=8 max_geom_pairs=24" --render-sizes 512 --render-frames 64 ;;
+           --physics "" "cull_clearance=-1" "solver_iterations=4 ls_iterations=8" --render-sizes 512 --render-frames 64 ;;
     dmc) stage dmc python3 bench/dmc_step.py --envs "${ENVS:-1,64,1024,4096}" --steps 100 \
            --physics "" "max_geom_pairs=8 max_contact_points=16"
          stage dmc-dog python3 bench/dmc_step.py --task dmc-dog-walk --envs "${ENVS:-1,64,1024,4096}" --steps 100 ;;
