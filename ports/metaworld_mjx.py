@@ -294,7 +294,8 @@ def _gripper_box(model: mujoco.MjModel, workspace: dict, gripper: set[int], n_gr
             low, high = np.minimum(low, center - half), np.maximum(high, center + half)
         return 0.0, geoms
 
-    joints = sorted({j for j in range(model.njnt) if model.jnt_bodyid[j] in gripper})
+    joints = sorted({j for j in range(model.njnt)  # the fingers': what moves relative to the hand
+                     if model.jnt_bodyid[j] in gripper and model.body_weldid[model.jnt_bodyid[j]] != model.body_weldid[hand]})
     _sweep(model, joints, _joint_grid(model, joints, n_grid), offsets)
     return workspace["mocap_low"] + low - lag, workspace["mocap_high"] + high + lag
 
@@ -307,13 +308,15 @@ def distant_pairs(model: mujoco.MjModel, workspace: dict, clearance: float, n_gr
     * two non-robot geoms whose relative pose depends on at most two slide/hinge joints (no
       free or ball joint between them): their distance, swept over those joints' ranges, less
       the grid's and the reset's (box of each reset-moved body above one but not both) slack;
-    * a gripper geom (under ``hand``) and a non-robot geom as above: the geom's swept box, grown
-      by the reset's slack, misses the gripper's box (:func:`_gripper_box`).
+    * a gripper geom (on ``hand``, a body under it or one welded to it) and a non-robot geom as
+      above: the geom's swept box, grown by the reset's slack, misses the gripper's box
+      (:func:`_gripper_box`).
 
-    Arm links (the robot above the hand) and free objects keep all their pairs."""
+    The other arm links and free objects keep all their pairs."""
     robot = set(robot_bodies(model))
     hand = model.body("hand").id
-    gripper = {b for b in robot if hand in _ancestors(model, b)}
+    gripper = {b for b in robot  # the hand, what hangs from it and what is welded to it
+               if hand in _ancestors(model, b) or model.body_weldid[b] == model.body_weldid[hand]}
     grip_low, grip_high = _gripper_box(model, workspace, gripper, n_grid)
     moved = {b for b in range(model.nbody) if workspace["body_turns"][b]
              or (workspace["body_pos_high"][b] - workspace["body_pos_low"][b]).max() > 0}
