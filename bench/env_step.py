@@ -4,6 +4,7 @@ beside CPU ``metaworld`` in the same run, plus host render frames/s. Prints a ta
     python bench/env_step.py                                   # CPU, small sizes
     python bench/env_step.py --envs 1,64,1024,4096 --steps 100 # GPU (see bench/gpu.sh)
     python bench/env_step.py --physics "" "solver_iterations=4 ls_iterations=8"  # compare settings
+    python bench/env_step.py --breakdown 4096                  # where one physics step's time goes
 
 Each ``--physics`` entry is a space-separated list of ``PhysicsConfig`` overrides ("" = defaults);
 the table gives the expert's success rate beside each speed, so a faster setting that breaks the
@@ -66,6 +67,29 @@ def render_rate(task: str, size: int, fast: bool, frames: int) -> float:
     return frames / (time.perf_counter() - t0)
 
 
+def step_breakdown(task: str, physics: PhysicsConfig, n_envs: int, repeats: int = 5) -> list[tuple]:
+    """Milliseconds of one batched physics step and of its collision, constraint-building and
+    solver parts at ``n_envs`` (each jitted alone on the reset state's data)."""
+    from mujoco import mjx
+    from mujoco.mjx._src import collision_driver, constraint, solver
+
+    env = make_env(MetaWorldConfig(task=task, physics=physics))
+    data = jax.block_until_ready(env.reset(jax.random.PRNGKey(0), n_envs).data)
+    model = env.sim.model
+    parts = {"mjx.step (all)": mjx.step, "collision": collision_driver.collision,
+             "make_constraint": constraint.make_constraint, "solver.solve": solver.solve}
+    times = {}
+    for name, part in parts.items():
+        fn = jax.jit(jax.vmap(lambda d, part=part: part(model, d)))
+        jax.block_until_ready(fn(data))
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            jax.block_until_ready(fn(data))
+        times[name] = (time.perf_counter() - t0) / repeats * 1e3
+    total = times["mjx.step (all)"]
+    return [(name, str(n_envs), f"{ms:.2f}", f"{ms / total:.0%}") for name, ms in times.items()]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--task", default="drawer-open")
@@ -74,8 +98,16 @@ def main() -> None:
     parser.add_argument("--render-sizes", default="128")
     parser.add_argument("--render-frames", type=int, default=16)
     parser.add_argument("--physics", nargs="*", default=[""], help="PhysicsConfig override sets to compare")
+    parser.add_argument("--breakdown", type=int, default=0, help="envs at which to time a step's parts (0: off)")
     args = parser.parse_args()
     device = jax.devices()[0].device_kind
+    if args.breakdown:
+        for overrides in args.physics:
+            rows = [("part of one physics step", "envs", "ms", "share of step")]
+            rows += step_breakdown(args.task, physics_variant(overrides), args.breakdown)
+            print(f"\n{args.task}, physics: {overrides or 'default'}, device: {device}")
+            print(markdown_table(rows))
+        return
     rows = [("what", "physics", "envs", "env steps/s", "physics steps/s", "expert success", "compile s")]
     ref = reference_rate(args.task, 200)
     rows.append(("CPU metaworld (1 process)", "-", "1", f"{ref:,.0f}", f"{5 * ref:,.0f}", "-", "-"))

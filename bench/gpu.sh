@@ -25,6 +25,7 @@ run_stage() {
   case $1 in
     env) stage env python3 bench/env_step.py --envs "${ENVS:-4096}" --steps "${STEPS:-50}" \
            --physics "" "cull_clearance=-1" "solver_iterations=4 ls_iterations=8" --render-sizes 512 --render-frames 64 ;;
+    envparts) stage envparts python3 bench/env_step.py --breakdown "${ENVS:-4096}" --physics "" "cull_clearance=-1" ;;
     dmc) stage dmc python3 bench/dmc_step.py --envs "${ENVS:-1,64,1024,4096}" --steps 100 \
            --physics "" "max_geom_pairs=8 max_contact_points=16"
          stage dmc-dog python3 bench/dmc_step.py --task dmc-dog-walk --envs "${ENVS:-1,64,1024,4096}" --steps 100 ;;
@@ -35,10 +36,10 @@ run_stage() {
     tdmpc) stage tdmpc python3 bench/bench_tdmpc.py ${TDMPC_ARGS:-} ;;
     fvd) stage fvd python3 bench/bench_fvd.py ;;
     collect) stage collect python3 bench/bench_collect.py --paper ;;
-    *) echo "unknown stage $1 (env dmc indomain animatediff adaptation planning tdmpc fvd collect)"; return 2 ;;
+    *) echo "unknown stage $1 (env envparts dmc indomain animatediff adaptation planning tdmpc fvd collect)"; return 2 ;;
   esac
 }
 
-for s in "${@:-env dmc indomain animatediff adaptation planning tdmpc fvd collect}"; do
+for s in "${@:-env envparts dmc indomain animatediff adaptation planning tdmpc fvd collect}"; do
   for one in $s; do run_stage "$one"; done
 done
