@@ -189,6 +189,14 @@ def candidate_pairs(model: mujoco.MjModel) -> list[tuple[int, int]]:
     return [(int(g1), int(g2)) for g1, g2, _ in geom_pairs(model)]
 
 
+def _pairs_by_bodies(model: mujoco.MjModel) -> dict[tuple[int, int], list[tuple[int, int]]]:
+    """:func:`candidate_pairs` grouped by their (lower, higher) body ids."""
+    out = collections.defaultdict(list)
+    for g1, g2 in candidate_pairs(model):
+        out[tuple(sorted((int(model.geom_bodyid[g1]), int(model.geom_bodyid[g2]))))].append((g1, g2))
+    return out
+
+
 def _joints_above(model: mujoco.MjModel, body: int) -> set[int]:
     joints = set()
     while body:
@@ -320,12 +328,8 @@ def distant_pairs(model: mujoco.MjModel, workspace: dict, clearance: float, n_gr
     grip_low, grip_high = _gripper_box(model, workspace, gripper, n_grid)
     moved = {b for b in range(model.nbody) if workspace["body_turns"][b]
              or (workspace["body_pos_high"][b] - workspace["body_pos_low"][b]).max() > 0}
-    by_bodies = collections.defaultdict(list)
-    for g1, g2 in candidate_pairs(model):
-        b1, b2 = sorted((model.geom_bodyid[g1], model.geom_bodyid[g2]))
-        by_bodies[b1, b2].append((g1, g2))
     far = set()
-    for (b1, b2), pairs in by_bodies.items():
+    for (b1, b2), pairs in _pairs_by_bodies(model).items():
         if (b1 in robot) and (b2 in robot):
             continue
         if (b1 in robot) or (b2 in robot):
@@ -382,11 +386,8 @@ def mixed_contact_params(model: mujoco.MjModel, g1: int, g2: int) -> dict:
 def _drop_pairs(spec: mujoco.MjSpec, model: mujoco.MjModel, drop: set[tuple[int, int]]) -> int:
     """Excludes every body pair with a pair in ``drop`` and re-adds its other candidate pairs
     as explicit ``<pair>``s with MuJoCo's mixed parameters; returns how many were re-added."""
-    by_bodies = collections.defaultdict(list)
-    for g1, g2 in candidate_pairs(model):
-        by_bodies[tuple(sorted((model.geom_bodyid[g1], model.geom_bodyid[g2])))].append((g1, g2))
     n_explicit = 0
-    for (b1, b2), pairs in by_bodies.items():
+    for (b1, b2), pairs in _pairs_by_bodies(model).items():
         if not drop.intersection(pairs):
             continue
         spec.add_exclude(bodyname1=model.body(b1).name, bodyname2=model.body(b2).name)
