@@ -232,13 +232,18 @@ def _reset_shift(model: mujoco.MjModel, workspace: dict, bodies: set[int]) -> fl
     return shift
 
 
-def _joint_grid(model: mujoco.MjModel, joints: list[int], n: int) -> list[np.ndarray] | None:
-    """Values swept per joint (slide and hinge; limited range, else a hinge's full turn);
-    None if a joint is free, ball or an unlimited slide."""
+def _joint_grid(model: mujoco.MjModel, joints: list[int], n: int, overshoot: float = 0.5
+                ) -> list[np.ndarray] | None:
+    """Values swept per joint (slide and hinge): a limited joint's range widened by ``overshoot``
+    of its span each side (limits are soft: metaworld's expert pushes button-press's button 2.3
+    cm past its 6 cm range, onto the box behind it), else a hinge's full turn; None if a joint
+    is free, ball or an unlimited slide."""
     grids = []
     for j in joints:
         if model.jnt_limited[j]:
-            grids.append(np.linspace(*model.jnt_range[j], n))
+            low, high = model.jnt_range[j]
+            widen = overshoot * (high - low)
+            grids.append(np.linspace(low - widen, high + widen, n))
         elif model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
             grids.append(np.linspace(-np.pi, np.pi, n))
         else:

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from metaworld_harness import reference_expert_action
+from a2a_jax.envs.metaworld.tasks import task_names
 from ports.metaworld_mjx import ConvertOptions, candidate_pairs, convert, distant_pairs
 from ports.metaworld_ref import make_reference_env, reference_policy, reset_workspace, task_constants
 
-TASKS = ("drawer-open", "window-open")  # 178 and 322 candidate pairs before culling
+TASKS = ("drawer-open", "window-open")  # 178 and 322 candidate pairs before culling, 71 and 144 dropped
 CLEARANCE = ConvertOptions().cull_clearance
 
 
@@ -67,20 +68,22 @@ def roaming_actions(workspace, rng, hold: int = 100):
     return act, len(targets) * hold
 
 
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("task", task_names())
 def test_dropped_pairs_never_come_near(task):
+    """metaworld's expert (300 steps: it keeps pressing past success, and joint limits are soft)
+    on two seeds, then the hand roaming the mocap box's corners with the gripper opening and
+    closing: no dropped pair comes within the clearance."""
     full, _, dropped, workspace = models(task)
     dropped = sorted(dropped)
-    rng = np.random.default_rng(0)
     closest, visited = np.inf, []
-    for episode in range(4):
+    for episode in range(3):
         env = env_with(task, full, seed=episode)
         obs, _ = env.reset()
-        if episode % 2:
-            act, steps = roaming_actions(workspace, rng)
+        if episode == 2:
+            act, steps = roaming_actions(workspace, np.random.default_rng(0))
         else:
             policy = reference_policy(task)
-            act, steps = (lambda env, t: reference_expert_action(env, policy, obs)), 150
+            act, steps = (lambda env, t: reference_expert_action(env, policy, obs)), 300
         for t in range(steps):
             obs, *_ = env.step(act(env, t).astype(np.float32))
             visited.append(env.data.mocap_pos[0].copy())
