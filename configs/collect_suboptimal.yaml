@@ -24,3 +24,4 @@ physics:
   max_geom_pairs: -1
   max_contact_points: 32
   max_mesh_vertices: 64
+  cull_clearance: 0.01   # drop geom pairs never this close (m); -1 keeps them all

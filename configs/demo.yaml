@@ -20,6 +20,7 @@ physics:
   max_geom_pairs: -1
   max_contact_points: 32
   max_mesh_vertices: 64
+  cull_clearance: 0.01   # drop geom pairs never this close (m); -1 keeps them all
 dmc_policy: random    # dmc-* tasks: random | zero
 dmc_render:           # dmc-* tasks (camera "": dm_control camera 0, the TADPoLe tracking view)
   height: 480
