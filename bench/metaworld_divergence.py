@@ -18,7 +18,8 @@ import a2a_jax  # noqa: F401
 from a2a_jax.envs.metaworld.tasks import task_names
 from a2a_jax.report import markdown_table
 from ports.metaworld_mjx import ConvertOptions, convert
-from ports.metaworld_ref import make_reference_env, reference_policy, reset_workspace, task_constants
+from ports.metaworld_ref import (load_state, make_reference_env, reference_expert_action, reference_policy,
+                                reference_state, reset_workspace, simulate_model, task_constants)
 
 CHECKPOINTS = (10, 50, 150)
 
@@ -28,13 +29,10 @@ def expert_run(task: str, seed: int, steps: int):
     env = make_reference_env(task, seed=seed, randomize=True)
     env.seeded_rand_vec = True
     obs, _ = env.reset()
-    state = {"body_pos": env.model.body_pos.copy(), "site_pos": env.model.site_pos.copy(),
-             **{f: getattr(env.data, f).copy() for f in ("qpos", "qvel", "mocap_pos", "mocap_quat", "ctrl")}}
+    state = reference_state(env)
     policy, actions, trace = reference_policy(task), [], []
     for _ in range(steps):
-        goal_shown = obs.copy()
-        goal_shown[36:39] = env._target_pos
-        actions.append(np.clip(policy.get_action(goal_shown), -1, 1).astype(np.float32))
+        actions.append(reference_expert_action(env, policy, obs).astype(np.float32))
         obs, *_ = env.step(actions[-1])
         trace.append(obs)
     return state, np.array(actions), np.array(trace)
@@ -45,13 +43,9 @@ def replay(task: str, model: mujoco.MjModel | None, state: dict, actions, nudge:
     env = make_reference_env(task, randomize=False)
     env.reset()
     if model is not None:
-        env.model, env.data = model, mujoco.MjData(model)
-    env.model.body_pos[:], env.model.site_pos[:] = state["body_pos"], state["site_pos"]
-    for field in ("qpos", "qvel", "mocap_pos", "mocap_quat", "ctrl"):
-        getattr(env.data, field)[:] = state[field]
+        simulate_model(env, model)
+    load_state(env, state)
     env.data.qvel[:] += nudge
-    mujoco.mj_forward(env.model, env.data)
-    env._prev_obs = env._get_curr_obs_combined_no_goal()
     return np.array([env.step(a)[0] for a in actions])
 
 

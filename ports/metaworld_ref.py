@@ -67,6 +67,22 @@ def reference_policy(task: str):
     return getattr(policies, name)()
 
 
+def reference_expert_action(env, policy, obs: np.ndarray) -> np.ndarray:
+    """metaworld's scripted ``policy`` action in the goal-hidden ``env``, clipped to [-1, 1]; the
+    policy is shown the true goal (obs[36:39]), since some scripts read it."""
+    policy_obs = obs.copy()
+    policy_obs[36:39] = env._target_pos
+    return np.clip(policy.get_action(policy_obs), -1, 1)
+
+
+def simulate_model(env, model):
+    """Makes reference ``env`` simulate ``model`` (an MJX conversion: same ids, qpos layout)."""
+    import mujoco
+
+    env.model, env.data = model, mujoco.MjData(model)
+    return env
+
+
 def model_xml_path(task: str) -> pathlib.Path:
     """The MJCF file that metaworld loads for ``task``."""
     env = make_reference_env(task, randomize=False)
@@ -100,9 +116,9 @@ def task_constants(task: str, attrs: tuple[str, ...] = ()) -> dict:
 
 def reset_workspace(task: str, n_resets: int = 64) -> dict:
     """Where the reference env's reset can put things: the mocap's clip box (``mocap_low``,
-    ``mocap_high``, (3,)) and fixed orientation (``mocap_quat``, (4,)) and, over ``n_resets`` seeded resets, each body's ``body_pos`` range
-    (``body_pos_low``, ``body_pos_high``, (nbody, 3)) and whether its ``body_quat`` changes
-    (``body_turns``, (nbody,) bool)."""
+    ``mocap_high``, (3,)) and fixed orientation (``mocap_quat``, (4,)); over ``n_resets``
+    seeded resets, each body's ``body_pos`` range (``body_pos_low``, ``body_pos_high``,
+    (nbody, 3)) and whether its ``body_quat`` changes (``body_turns``, (nbody,) bool)."""
     env = make_reference_env(task, seed=0, randomize=True)
     env.seeded_rand_vec = True  # positions from the env's seeded RNG, not numpy's global one
     pos, quat = [], []
@@ -124,3 +140,15 @@ def reference_state(env) -> dict:
             "mocap_pos": env.data.mocap_pos.copy(), "mocap_quat": env.data.mocap_quat.copy(),
             "ctrl": env.data.ctrl.copy(), "body_pos": env.model.body_pos.copy(),
             "site_pos": env.model.site_pos.copy()}
+
+
+def load_state(env, state: dict) -> None:
+    """Writes a :func:`reference_state` dict into ``env``, runs ``mj_forward`` and makes it the
+    previous frame of the next observation, as a reset would."""
+    import mujoco
+
+    env.model.body_pos[:], env.model.site_pos[:] = state["body_pos"], state["site_pos"]
+    for field in ("qpos", "qvel", "mocap_pos", "mocap_quat", "ctrl"):
+        getattr(env.data, field)[:] = state[field]
+    mujoco.mj_forward(env.model, env.data)
+    env._prev_obs = env._get_curr_obs_combined_no_goal()

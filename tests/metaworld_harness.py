@@ -7,20 +7,12 @@ import functools
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 
 from a2a_jax.envs.metaworld.env import make_env
 from a2a_jax.envs.metaworld.sim import ModelEdits
-from ports.metaworld_ref import make_reference_env, reference_policy, reference_state
-
-
-def reference_expert_action(env, policy, obs: np.ndarray) -> np.ndarray:
-    """metaworld's scripted ``policy`` action in the goal-hidden ``env``, clipped to [-1, 1]; the
-    policy is shown the true goal (obs[36:39]), since some scripts read it."""
-    policy_obs = obs.copy()
-    policy_obs[36:39] = env._target_pos
-    return np.clip(policy.get_action(policy_obs), -1, 1)
+from ports.metaworld_ref import (load_state, make_reference_env, reference_expert_action, reference_policy,
+                                reference_state)
 
 
 def reference_rollout(task: str, seed: int, steps: int):
@@ -58,13 +50,10 @@ def reference_expert_from_states(task: str, state, steps: int) -> np.ndarray:
     firsts = []
     for i in range(one.obs.shape[0]):
         ref.reset()
-        ref.model.body_pos[:], ref.model.site_pos[:] = one.edits.body_pos[i], one.edits.site_pos[i]
-        for field in ("qpos", "qvel", "mocap_pos", "mocap_quat", "ctrl"):
-            getattr(ref.data, field)[:] = getattr(one.data, field)[i]
+        load_state(ref, {"body_pos": one.edits.body_pos[i], "site_pos": one.edits.site_pos[i],
+                         **{f: getattr(one.data, f)[i] for f in ("qpos", "qvel", "mocap_pos", "mocap_quat", "ctrl")}})
         for key, attr in tv_names.items():
             setattr(ref, attr, np.asarray(one.task_vars[key][i], np.float64))
-        mujoco.mj_forward(ref.model, ref.data)
-        ref._prev_obs = ref._get_curr_obs_combined_no_goal()
         obs = ref._get_obs()
         np.testing.assert_allclose(obs, one.obs[i], atol=1e-4, err_msg=f"{task} env {i}: moved observation")
         reward, info = ref.evaluate_state(obs, action)

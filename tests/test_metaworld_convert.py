@@ -9,10 +9,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from metaworld_harness import reference_expert_action
 from a2a_jax.envs.metaworld.tasks import task_names
 from ports.metaworld_mjx import ConvertOptions, candidate_pairs, convert, distant_pairs
-from ports.metaworld_ref import make_reference_env, reference_policy, reset_workspace, task_constants
+from ports.metaworld_ref import (make_reference_env, reference_expert_action, reference_policy, reset_workspace,
+                                simulate_model, task_constants)
 
 TASKS = ("drawer-open", "window-open")  # 178 and 322 candidate pairs before culling, 71 and 144 dropped
 CLEARANCE = ConvertOptions().cull_clearance
@@ -48,8 +48,7 @@ def env_with(task: str, model: mujoco.MjModel, seed: int):
     """metaworld's env of ``task`` simulating ``model`` (same ids and qpos layout), untruncated."""
     env = make_reference_env(task, seed=seed, randomize=True)
     env.seeded_rand_vec, env.max_path_length = True, 10_000
-    env.model, env.data = model, mujoco.MjData(model)
-    return env
+    return simulate_model(env, model)
 
 
 def roaming_actions(workspace, rng, hold: int = 100):
