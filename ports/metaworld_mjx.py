@@ -251,18 +251,25 @@ def _joint_grid(model: mujoco.MjModel, joints: list[int], n: int, overshoot: flo
     return grids
 
 
-def _sweep(model: mujoco.MjModel, joints: list[int], grids, measure) -> float:
-    """Runs ``measure(data) -> (value, geoms)`` at every joint-value combination (other joints
-    at ``qpos0``); returns a lower bound of the value between grid points: its minimum less half
-    a grid step times each joint's lever (1 for a slide; for a hinge, how far the ``geoms``'
-    bounding spheres reach from its axis)."""
+def _joint_configs(model: mujoco.MjModel, joints: list[int], grids):
+    """Yields ``mj_kinematics``'d data at every combination of the ``joints``' grid values (the
+    other joints at ``qpos0``); one ``MjData`` is reused."""
     data = mujoco.MjData(model)
-    best, lever = np.inf, np.zeros(len(joints))
     for values in itertools.product(*grids):
         data.qpos[:] = model.qpos0
         for j, v in zip(joints, values):
             data.qpos[model.jnt_qposadr[j]] = v
         mujoco.mj_kinematics(model, data)
+        yield data
+
+
+def _sweep(model: mujoco.MjModel, joints: list[int], grids, measure) -> float:
+    """Runs ``measure(data) -> (value, geoms)`` at every joint-value combination
+    (:func:`_joint_configs`); returns a lower bound of the value between grid points: its minimum
+    less half a grid step times each joint's lever (1 for a slide; for a hinge, how far the
+    ``geoms``' bounding spheres reach from its axis)."""
+    best, lever = np.inf, np.zeros(len(joints))
+    for data in _joint_configs(model, joints, grids):
         value, geoms = measure(data)
         best = min(best, value)
         for k, j in enumerate(joints):
@@ -295,21 +302,16 @@ def _gripper_box(model: mujoco.MjModel, workspace: dict, gripper: set[int], n_gr
     target = np.zeros(9)
     mujoco.mju_quat2Mat(target, np.asarray(workspace["mocap_quat"], np.float64) / np.linalg.norm(workspace["mocap_quat"]))
     target = target.reshape(3, 3)
+    joints = sorted({j for j in range(model.njnt)  # the fingers': what moves relative to the hand
+                     if model.jnt_bodyid[j] in gripper and model.body_weldid[model.jnt_bodyid[j]] != model.body_weldid[hand]})
     low, high = np.full(3, np.inf), np.full(3, -np.inf)
-
-    def offsets(data):  # each geom's box around the hand, with the hand at the target orientation
-        nonlocal low, high
+    for data in _joint_configs(model, joints, _joint_grid(model, joints, n_grid)):
         hand_rot = data.xmat[hand].reshape(3, 3)
-        for g in geoms:
+        for g in geoms:  # the geom's box around the hand, with the hand at the target orientation
             rel_rot = hand_rot.T @ data.geom_xmat[g].reshape(3, 3)
             center = target @ (hand_rot.T @ (data.geom_xpos[g] - data.xpos[hand]) + rel_rot @ model.geom_aabb[g, :3])
             half = np.abs(target @ rel_rot) @ model.geom_aabb[g, 3:]
             low, high = np.minimum(low, center - half), np.maximum(high, center + half)
-        return 0.0, geoms
-
-    joints = sorted({j for j in range(model.njnt)  # the fingers': what moves relative to the hand
-                     if model.jnt_bodyid[j] in gripper and model.body_weldid[model.jnt_bodyid[j]] != model.body_weldid[hand]})
-    _sweep(model, joints, _joint_grid(model, joints, n_grid), offsets)
     return workspace["mocap_low"] + low - lag, workspace["mocap_high"] + high + lag
 
 
