@@ -264,7 +264,7 @@ def indomain_score_model(model, params: Any, schedule: NoiseSchedule) -> ScoreMo
     """
     from a2a_jax.models.indomain_unet import drop_text, eps_fn
 
-    single = eps_fn(model, params)
+    single = eps_fn(model, params, schedule)
     pairs = lambda c, u: jnp.stack([c, u], 1).reshape((-1,) + c.shape[1:])  # (B, ...) x 2 -> (2B, ...)
 
     @jax.jit

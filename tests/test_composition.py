@@ -168,7 +168,7 @@ def test_indomain_score_model_pair_is_conditional_and_text_dropped_calls():
     cond = {"frame": jax.random.normal(k[1], (2, 8, 8, 4)), "text": jax.random.normal(k[2], (2, 5, 16))}
     t = jnp.array([10, 700], jnp.int32)
     eps_c, eps_u = sm.pair_fn(x, t, cond)
-    single = eps_fn(model, params)
+    single = eps_fn(model, params, SCHED)
     np.testing.assert_allclose(eps_c, single(x, t, cond), rtol=1e-4, atol=1e-5)
     np.testing.assert_allclose(eps_u, single(x, t, drop_text(cond)), rtol=1e-4, atol=1e-5)
     assert float(jnp.abs(eps_c - eps_u).max()) > 1e-4

@@ -207,3 +207,19 @@ def test_lcm_sampler_equals_diffusers_lcm_scheduler_step_with_the_same_noise():
     with pytest.raises(ValueError, match="original_steps=50"):
         lcm_timesteps(1000, 51)
 
+
+
+def test_velocity_matches_diffusers_get_velocity_and_gives_back_eps():
+    torch = pytest.importorskip("torch")
+    diffusers = pytest.importorskip("diffusers")
+    from a2a_jax.diffusion.sampling import eps_from_velocity, velocity
+
+    ref = diffusers.DDPMScheduler(num_train_timesteps=1000, beta_start=0.00085, beta_end=0.012, beta_schedule="linear")
+    rng = np.random.default_rng(0)
+    x0, eps = (rng.standard_normal((3, 2, 4, 4, 4)).astype(np.float32) for _ in range(2))
+    t = np.array([0, 500, 999])
+    want = ref.get_velocity(torch.from_numpy(x0), torch.from_numpy(eps), torch.from_numpy(t)).numpy()
+    v = velocity(SCHED, jnp.asarray(x0), jnp.asarray(eps), jnp.asarray(t))
+    np.testing.assert_allclose(np.asarray(v), want, rtol=1e-5, atol=1e-6)
+    x_t = add_noise(SCHED, jnp.asarray(x0), jnp.asarray(eps), jnp.asarray(t))
+    np.testing.assert_allclose(np.asarray(eps_from_velocity(SCHED, x_t, v, jnp.asarray(t))), eps, rtol=1e-4, atol=1e-5)

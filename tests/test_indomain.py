@@ -51,7 +51,7 @@ def test_optional_cross_attention_adds_text_cross_attention_layers(tiny):
     model = IndomainUNet(dataclasses.replace(cfg.model, cross_attention=True))
     cross = jax.eval_shape(lambda k: init_params(model, k, text_len=4), jax.random.key(0))
     assert {"cross_q", "cross_kv", "cross_out"} <= set(cross["mid_attn"]) and "cross_q" not in params["mid_attn"]
-    eps = jax.eval_shape(lambda p: eps_fn(model, p)(data.latents[:2, 1:], jnp.array([1, 2]),
+    eps = jax.eval_shape(lambda p: eps_fn(model, p, SCHED)(data.latents[:2, 1:], jnp.array([1, 2]),
                                                     {"frame": data.latents[:2, 0], "text": data.text[:2]}), cross)
     assert eps.shape == data.latents[:2, 1:].shape
 
@@ -84,14 +84,14 @@ def test_bfloat16_step_keeps_float32_params_loss_and_eps(tiny):
                              text_drop_prob=0.1, min_snr_gamma=5.0), state)
     assert {p.dtype for p in jax.tree.leaves(new.params)} == {jnp.dtype("float32")}
     assert metrics["loss"].dtype == jnp.float32
-    eps = jax.eval_shape(lambda p: eps_fn(model, p)(data.latents[:2, 1:], jnp.array([1, 2]),
+    eps = jax.eval_shape(lambda p: eps_fn(model, p, SCHED)(data.latents[:2, 1:], jnp.array([1, 2]),
                                                     {"frame": data.latents[:2, 0], "text": data.text[:2]}), params)
     assert eps.dtype == jnp.float32 and eps.shape == data.latents[:2, 1:].shape
 
 
 def test_cfg_weight_one_equals_the_conditional_prediction(tiny):
     _, data, model, params = tiny
-    fn = eps_fn(model, params)
+    fn = eps_fn(model, params, SCHED)
     x = jax.random.normal(jax.random.key(1), data.latents[:2, 1:].shape)
     cond = {"frame": jnp.asarray(data.latents[:2, 0]), "text": jnp.asarray(data.text[:2])}
     t = jnp.array([100, 800])
@@ -162,7 +162,7 @@ def test_overfit_one_clip_reconstructs_it_by_continued_denoising(tiny, tmp_path)
 
     @jax.jit
     def recon(params, key):
-        return continued_denoising(eps_fn(model, params), SCHED, clip[:, 1:], cond, key=key, noise_level=400, num_steps=10)
+        return continued_denoising(eps_fn(model, params, SCHED), SCHED, clip[:, 1:], cond, key=key, noise_level=400, num_steps=10)
 
     err = lambda a: float(jnp.mean((a - clip[:, 1:]) ** 2))
     trained, untrained, noisy = [], [], []
@@ -173,6 +173,29 @@ def test_overfit_one_clip_reconstructs_it_by_continued_denoising(tiny, tmp_path)
         untrained.append(err(recon(init, jax.random.key(10 + i))[0]))
     assert np.mean(trained) < 0.3 * np.mean(noisy), (trained, noisy)
     assert np.mean(trained) < 0.3 * np.mean(untrained), (trained, untrained)
+
+
+def test_v_prediction_samples_from_pure_noise_stay_near_the_data_where_epsilon_ones_blow_up(tiny, tmp_path):
+    """Trained alike on one clip (120 steps), the v-prediction model's DDIM samples from pure noise
+    are within 2x the all-zeros error of the clip, the ε model's over 20x further: at t = 999 (ᾱ = 0.0016 under the SD betas) an ε error
+    reaches x0 multiplied by sqrt((1 − ᾱ)/ᾱ) = 25. Both hand ε to the sampler (``eps_fn``)."""
+    from a2a_jax.train.indomain import sample_clips
+
+    cfg, data, _, _ = tiny
+    one = LatentClips(np.repeat(data.latents[:1], 8, 0), np.repeat(data.text[:1], 8, 0), data.prompts[:1] * 8)
+    clip = jnp.asarray(one.latents[:1])
+    errors = {}
+    for prediction in ("epsilon", "v_prediction"):
+        run = dataclasses.replace(_run(cfg, tmp_path, prediction, steps=120, ckpt_every=120),
+                                  model=dataclasses.replace(cfg.model, prediction=prediction))
+        result = train(run, one)
+        model = IndomainUNet(run.model)
+        errors[prediction] = np.mean([float(jnp.mean((sample_clips(
+            result.state.params, clip[:, 0], jnp.asarray(one.text[:1]), jax.random.key(i), SCHED, model=model,
+            sampler=dataclasses.replace(cfg.sampler, num_steps=10, guidance=None)) - clip[:, 1:]) ** 2))
+            for i in range(3)])
+    zeros = float(jnp.mean(clip[:, 1:] ** 2))  # the error of predicting all-zero latents
+    assert errors["v_prediction"] < 2 * zeros and errors["v_prediction"] < 0.05 * errors["epsilon"], (errors, zeros)
 
 
 def test_latent_cache_round_trip(tiny, tmp_path):
@@ -220,10 +243,10 @@ def test_dropped_text_gives_finite_moderate_gradients(tiny):
     """Classifier-free dropout zeroes a clip's text, so the Perceiver's keys of its tokens are 0:
     their normalization must pass gradient 0 there (jnp.linalg.norm's is NaN, F.normalize's 1e12)."""
     cfg, data, model, params = tiny
-    fn = eps_fn(model, params)
+    fn = eps_fn(model, params, SCHED)
     x = jnp.asarray(data.latents[:2, 1:])
     dropped = drop_text({"frame": jnp.asarray(data.latents[:2, 0]), "text": jnp.asarray(data.text[:2])})
-    grads = jax.grad(lambda p: jnp.mean(eps_fn(model, p)(x, jnp.array([10, 900]), dropped) ** 2))(params)
+    grads = jax.grad(lambda p: jnp.mean(eps_fn(model, p, SCHED)(x, jnp.array([10, 900]), dropped) ** 2))(params)
     norm = float(jnp.sqrt(sum(jnp.sum(g ** 2) for g in jax.tree.leaves(grads))))
     assert np.isfinite(norm) and 0 < norm < 1e3
     assert jnp.isfinite(fn(x, jnp.array([10, 900]), dropped)).all()

@@ -255,6 +255,42 @@ def test_standin_codec_round_trip_is_the_block_mean():
 # ---------------------------------------------------------------- closed loop, oracle planner
 
 
+def test_closed_loop_takes_actions_per_plan_from_consecutive_planned_frames():
+    """actions_per_plan = k (the official plan_count): one plan per k agent steps, action i from
+    the pair (observation, plan 0), (plan 0, plan 1), ... as the official loop; k above the planned
+    frames is refused naming the field."""
+    from a2a_jax.config import ConfigError
+    from a2a_jax.envs.pointmass import make_env
+    from a2a_jax.planning.planner import closed_loop
+    from ports.render import RenderConfig
+
+    env, render = make_env(), RenderConfig(height=16, width=16)
+
+    class CountingPlanner:  # plan frame j of call c is filled with 10 c + j + 1
+        plan_frames, calls = 4, 0
+
+        def plan(self, state, frames, key):
+            self.calls += 1
+            fill = 10 * (self.calls - 1) + np.arange(1, 5, dtype=np.uint8)
+            return np.broadcast_to(fill[None, :, None, None, None], (frames.shape[0], 4, *frames.shape[1:])).copy()
+
+    pairs = []
+
+    def idm(f0, f1):
+        pairs.append((int(np.asarray(f0)[0, 0, 0, 0]), int(np.asarray(f1)[0, 0, 0, 0])))
+        return jnp.zeros((f0.shape[0], 2))
+
+    planner = CountingPlanner()
+    res = closed_loop(env, planner, idm, env.reset(jax.random.key(0), 2), jax.random.key(1), max_steps=7,
+                      render=render, record=1, actions_per_plan=3)
+    assert planner.calls == 3 and res.steps == 7 and res.plans.shape[0] == 7
+    assert [b for _, b in pairs] == [1, 2, 3, 11, 12, 13, 21]  # each plan's frames in order
+    assert [a for a, _ in pairs][1:3] == [1, 2] and [a for a, _ in pairs][4:6] == [11, 12]  # then planned -> planned
+    with pytest.raises(ConfigError, match="actions_per_plan must be in \\[1, 4\\]"):
+        closed_loop(env, CountingPlanner(), idm, env.reset(jax.random.key(0), 2), jax.random.key(1), max_steps=2,
+                    render=render, actions_per_plan=5)
+
+
 @pytest.mark.slow
 def test_oracle_planner_with_trained_idm_solves_drawer_open(tmp_path_factory):
     """The closed loop with the expert's next frame as the plan and an IDM trained on 8 expert +

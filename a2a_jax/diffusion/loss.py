@@ -1,4 +1,4 @@
-"""ε-prediction denoising loss (paper eq. 1)."""
+"""The denoising loss (paper eq. 1): ε-prediction, or v-prediction for models that predict v."""
 
 from __future__ import annotations
 
@@ -7,32 +7,42 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from a2a_jax.diffusion.sampling import EpsFn, add_noise
+from a2a_jax.diffusion.sampling import EpsFn, add_noise, velocity
 from a2a_jax.diffusion.schedule import NoiseSchedule
 
 
+PREDICTIONS = ("epsilon", "v_prediction")  # what a network outputs (diffusers' prediction_type names)
+
+
 def diffusion_loss(
-    eps_fn: EpsFn,
+    net_fn: EpsFn,
     schedule: NoiseSchedule,
     x0: jax.Array,
     cond: Any,
     key: jax.Array,
     *,
     min_snr_gamma: float | None = None,
+    prediction: str = "epsilon",
 ) -> jax.Array:
-    """E_{t, ε} ||ε − ε_θ(x_t, t | cond)||², t ~ U{0, ..., T−1}, mean over all elements. Scalar float32.
+    """E_{t, ε} ||y − f_θ(x_t, t | cond)||², t ~ U{0, ..., T−1}, mean over all elements. Scalar float32.
+    ``net_fn`` is the network's raw output; its target y is ε (``prediction="epsilon"``) or
+    v = sqrt(ᾱ_t) ε − sqrt(1 − ᾱ_t) x0 (``"v_prediction"``).
 
-    ``min_snr_gamma`` weights each sample by min(SNR_t, γ) / SNR_t (Hang et al. 2023), as the
-    official AVDC trainer (γ = 5); ``None`` is the plain L2 loss.
+    ``min_snr_gamma`` weights each sample by min(SNR_t, γ) / SNR_t for ε and min(SNR_t, γ) /
+    (SNR_t + 1) for v (Hang et al. 2023: both the x0-loss weight min(SNR_t, γ)), as the official
+    AVDC trainer (γ = 5); ``None`` is the plain L2 loss.
     """
+    if prediction not in PREDICTIONS:
+        raise ValueError(f"prediction must be one of {PREDICTIONS}, got {prediction!r}")
     k_t, k_noise = jax.random.split(key)
     t = jax.random.randint(k_t, (x0.shape[0],), 0, schedule.num_train_timesteps)
     noise = jax.random.normal(k_noise, x0.shape, jnp.float32)
     x_t = add_noise(schedule, x0.astype(jnp.float32), noise, t)
-    eps = eps_fn(x_t, t, cond).astype(jnp.float32)
-    per_sample = jnp.mean((eps - noise) ** 2, axis=tuple(range(1, x0.ndim)))
+    target = noise if prediction == "epsilon" else velocity(schedule, x0.astype(jnp.float32), noise, t)
+    out = net_fn(x_t, t, cond).astype(jnp.float32)
+    per_sample = jnp.mean((out - target) ** 2, axis=tuple(range(1, x0.ndim)))
     if min_snr_gamma is not None:
         a = schedule.alphas_cumprod[t]
         snr = a / (1.0 - a)
-        per_sample = per_sample * jnp.minimum(snr, min_snr_gamma) / snr
+        per_sample = per_sample * jnp.minimum(snr, min_snr_gamma) / (snr if prediction == "epsilon" else snr + 1.0)
     return per_sample.mean()

@@ -82,6 +82,19 @@ def add_noise(schedule: NoiseSchedule, x0: jax.Array, noise: jax.Array, t: jax.A
     return jnp.sqrt(a) * x0 + jnp.sqrt(1.0 - a) * noise
 
 
+def velocity(schedule: NoiseSchedule, x0: jax.Array, noise: jax.Array, t: jax.Array) -> jax.Array:
+    """The v-prediction target ``sqrt(ᾱ_t) noise − sqrt(1 − ᾱ_t) x0`` (Salimans & Ho 2022; diffusers'
+    ``get_velocity``); ``t`` scalar or (B,) ints."""
+    a = _per_sample(schedule.alphas_cumprod[t], x0)
+    return jnp.sqrt(a) * noise - jnp.sqrt(1.0 - a) * x0
+
+
+def eps_from_velocity(schedule: NoiseSchedule, x_t: jax.Array, v: jax.Array, t: jax.Array) -> jax.Array:
+    """ε of a v-prediction: ``sqrt(ᾱ_t) v + sqrt(1 − ᾱ_t) x_t``."""
+    a = _per_sample(schedule.alphas_cumprod[t], x_t)
+    return jnp.sqrt(a) * v + jnp.sqrt(1.0 - a) * x_t
+
+
 def predict_x0(schedule: NoiseSchedule, x_t: jax.Array, eps: jax.Array, t: jax.Array) -> jax.Array:
     a = _per_sample(schedule.alphas_cumprod[t], x_t)
     return (x_t - jnp.sqrt(1.0 - a) * eps) / jnp.sqrt(a)

@@ -86,6 +86,7 @@ class EvalPlanConfig:
     rollouts: int = setting(3, min=1)  # rollouts per seed and task
     max_steps: int = setting(200, min=1)  # agent steps (official TimeLimit 200), each repeated action_repeat times
     action_repeat: int = setting(2, min=1)  # official planning env (adapt2act src/env.py: mw_action_repeat=2)
+    actions_per_plan: int = setting(1, min=1)  # agent steps per plan, from consecutive planned frames (official plan_count: 1)
     idm: str = "runs/idm"  # inverse dynamics run (a2a train-idm out_dir)
     codec: str = setting("animatediff", choices=CODECS)  # frames <-> latents: the large model's VAE, or standin
     sampler: SamplerConfig = SamplerConfig(guidance=None)
@@ -310,7 +311,7 @@ def evaluate(cfg: EvalPlanConfig, log: Callable[[str], None] = print) -> dict:
             key = jax.random.fold_in(jax.random.PRNGKey(cfg.sample_seed), zlib.crc32(task.encode()) & 0x7FFFFFFF)
             res = closed_loop(env, planner, idm_fn, state, key, max_steps=cfg.max_steps, render=cfg.render,
                               record=min(cfg.gif_envs, n), mesh=mesh, step_fn=step, action_repeat=cfg.action_repeat,
-                              log=lambda s: log(f"[eval-plan] {method.name} {task} {s}"))
+                              actions_per_plan=cfg.actions_per_plan, log=lambda s: log(f"[eval-plan] {method.name} {task} {s}"))
             seen = prompts_for(task).seen
             new = [{"method": method.name, "task": task, "seen": seen, "seed": int(cfg.seeds[i // cfg.rollouts]),
                     "rollout": i % cfg.rollouts, "success": bool(res.first_success[i] > 0),

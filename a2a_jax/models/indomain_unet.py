@@ -29,6 +29,9 @@ import jax
 import jax.numpy as jnp
 
 from a2a_jax.config import setting
+from a2a_jax.diffusion.loss import PREDICTIONS
+from a2a_jax.diffusion.sampling import eps_from_velocity
+from a2a_jax.diffusion.schedule import NoiseSchedule
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,6 +54,8 @@ class IndomainUNetConfig:
     resampler_heads: int = setting(8, min=1)  # resampler attention heads
     resampler_head_dim: int = setting(64, min=1)  # resampler channels per head
     cross_attention: bool = False  # cross-attention to the text in the UNet blocks (not in the official model)
+    prediction: str = setting("epsilon", choices=PREDICTIONS)  # network output (official: epsilon);
+    # eps_fn hands ε to samplers and composition either way
 
 
 def timestep_embedding(t: jax.Array, dim: int, max_period: float = 10000.0) -> jax.Array:
@@ -286,13 +291,23 @@ def param_count(params: Any) -> int:
     return int(sum(p.size for p in jax.tree.leaves(params)))
 
 
-def eps_fn(model: IndomainUNet, params: Any) -> Callable[[jax.Array, jax.Array, dict], jax.Array]:
-    """``eps_fn(x_t, t, cond)`` for the samplers; ``cond = {"frame": (B, h, w, 4), "text": (B, L, D)}``."""
+def net_fn(model: IndomainUNet, params: Any) -> Callable[[jax.Array, jax.Array, dict], jax.Array]:
+    """``net_fn(x_t, t, cond)``: the network's raw output (ε or v, ``config.prediction``), as the loss
+    trains it; ``cond = {"frame": (B, h, w, 4), "text": (B, L, D)}``."""
 
     def fn(x_t, t, cond):
         return model.apply({"params": params}, x_t, t, cond["frame"], cond["text"])
 
     return fn
+
+
+def eps_fn(model: IndomainUNet, params: Any, schedule: NoiseSchedule) -> Callable[[jax.Array, jax.Array, dict], jax.Array]:
+    """``eps_fn(x_t, t, cond) -> ε`` for the samplers and composition (a v-prediction converted with
+    ``schedule``); ``cond`` as :func:`net_fn`."""
+    net = net_fn(model, params)
+    if model.config.prediction == "epsilon":
+        return net
+    return lambda x_t, t, cond: eps_from_velocity(schedule, x_t, net(x_t, t, cond).astype(jnp.float32), t)
 
 
 def drop_text(cond: dict) -> dict:

@@ -32,6 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh
 
+from a2a_jax.config import ConfigError
 from a2a_jax.composition import CompositionConfig, ScoreModel, composed_eps_fn, composed_frames, sharded_score_model
 from a2a_jax.diffusion.sampling import SamplerConfig, sample
 from a2a_jax.envs.metaworld.experts import expert_action
@@ -178,7 +179,8 @@ class LoopResult:
 
 def closed_loop(env, planner, idm_fn: Callable, state, key: jax.Array, *, max_steps: int,
                 render: RenderConfig, record: int = 0, log: Callable[[str], None] | None = None,
-                mesh: Mesh | None = None, step_fn: Callable | None = None, action_repeat: int = 1) -> LoopResult:
+                mesh: Mesh | None = None, step_fn: Callable | None = None, action_repeat: int = 1,
+                actions_per_plan: int = 1) -> LoopResult:
     """Runs the closed loop from the batched env ``state`` (see the module docstring), the envs
     split over ``mesh`` (default: the planner's, else one device).
 
@@ -186,7 +188,8 @@ def closed_loop(env, planner, idm_fn: Callable, state, key: jax.Array, *, max_st
     ``step_fn(state, action) -> state`` executes one agent step (default ``env.step``); with an
     action repeat (official MetaWorld planning: 2) it repeats the action ``action_repeat`` times.
     ``max_steps`` counts agent steps; ``first_success`` env steps (agent steps x ``action_repeat``,
-    the unit of the paper's step-count table).
+    the unit of the paper's step-count table). ``actions_per_plan`` (the official ``plan_count``,
+    1): agent steps taken per plan, action i from the frame pair (i − 1, i) of [observation, plan...].
     """
     step_fn = env.step if step_fn is None else step_fn
     mesh = mesh if mesh is not None else getattr(planner, "mesh", None)
@@ -196,18 +199,25 @@ def closed_loop(env, planner, idm_fn: Callable, state, key: jax.Array, *, max_st
     first = np.full(n, -1)
     frames = env.render(jax.device_get(state), render)
     achieved, planned = [frames[:record]], []
+    if not 1 <= actions_per_plan <= planner.plan_frames:
+        raise ConfigError(f"actions_per_plan must be in [1, {planner.plan_frames}] (the planned frames), "
+                         f"got {actions_per_plan}")
     t = 0
     while t < max_steps and (first < 0).any():
         plan = planner.plan(state, frames, jax.random.fold_in(key, t))
-        action = idm_fn(*shard_batch((frames, plan[:, 0]), mesh))
-        state = step_fn(state, action)
-        t += 1
-        host = jax.device_get(state)
-        first = np.where(np.asarray(host.success) & (first < 0), t * action_repeat, first)
-        frames = env.render(host, render)
-        achieved.append(frames[:record])
-        planned.append(plan[:record])
-        if log is not None and (t % 10 == 0 or not (first < 0).any()):
-            log(f"step {t}/{max_steps}: {int((first > 0).sum())}/{n} succeeded")
+        pairs = np.concatenate([frames[:, None], plan], axis=1)
+        for i in range(min(actions_per_plan, max_steps - t)):
+            action = idm_fn(*shard_batch((pairs[:, i], pairs[:, i + 1]), mesh))
+            state = step_fn(state, action)
+            t += 1
+            host = jax.device_get(state)
+            first = np.where(np.asarray(host.success) & (first < 0), t * action_repeat, first)
+            frames = env.render(host, render)
+            achieved.append(frames[:record])
+            planned.append(plan[:record])
+            if log is not None and (t % 10 == 0 or not (first < 0).any()):
+                log(f"step {t}/{max_steps}: {int((first > 0).sum())}/{n} succeeded")
+            if not (first < 0).any():
+                break
     return LoopResult(first, t, np.stack(achieved), np.stack(planned) if planned else
                       np.zeros((0, record, planner.plan_frames, *frames.shape[1:]), np.uint8))

@@ -48,7 +48,7 @@ from a2a_jax.diffusion.loss import diffusion_loss
 from a2a_jax.diffusion.sampling import SamplerConfig, sample
 from a2a_jax.diffusion.schedule import NoiseSchedule, ScheduleConfig, schedule_from_config
 from a2a_jax.errors import MissingFileError
-from a2a_jax.models.indomain_unet import IndomainUNet, IndomainUNetConfig, drop_text, eps_fn, init_params, param_count
+from a2a_jax.models.indomain_unet import IndomainUNet, IndomainUNetConfig, drop_text, eps_fn, init_params, net_fn, param_count
 from a2a_jax.parallel import batch_sharding, check_divisible, device_mesh, replicate
 from a2a_jax.progress import Progress
 from a2a_jax.runs import (
@@ -240,7 +240,8 @@ def train_step(
     cond = {"frame": clips[:, 0], "text": txt * keep[:, None, None]}
 
     def loss_fn(params):
-        return diffusion_loss(eps_fn(model, params), schedule, clips[:, 1:], cond, k_loss, min_snr_gamma=min_snr_gamma)
+        return diffusion_loss(net_fn(model, params), schedule, clips[:, 1:], cond, k_loss, min_snr_gamma=min_snr_gamma,
+                              prediction=model.config.prediction)
 
     loss, grads = jax.value_and_grad(loss_fn)(state.params)
     updates, opt_state = make_optimizer(optim).update(grads, state.opt_state, state.params)
@@ -267,7 +268,7 @@ def sample_clips(params, frame, text, key, schedule: NoiseSchedule, *, model: In
     c = model.config
     k_init, k_sample = jax.random.split(key)
     x_T = jax.random.normal(k_init, (frame.shape[0], c.frames, c.latent_size, c.latent_size, c.latent_channels))
-    return sample(eps_fn(model, params), schedule, x_T, {"frame": frame, "text": text}, sampler, null_cond=drop_text,
+    return sample(eps_fn(model, params, schedule), schedule, x_T, {"frame": frame, "text": text}, sampler, null_cond=drop_text,
                   key=k_sample)
 
 
