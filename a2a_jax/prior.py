@@ -81,7 +81,7 @@ PRIOR_MODEL = IndomainUNetConfig(
     frames=8, latent_size=16, latent_channels=4, model_channels=32, num_res_blocks=1, channel_mult=(1, 2, 2),
     attention_resolutions=(2, 4), head_channels=16, norm_groups=8, text_dim=64, max_text_len=16,
     resampler_depth=1, resampler_latents=8, resampler_mean_pooled=2, resampler_heads=2, resampler_head_dim=32,
-    cross_attention=True,
+    cross_attention=True, prediction="v_prediction",  # v: an ε model trained this briefly samples colour noise
 )
 
 
@@ -165,6 +165,12 @@ def save_prior(prior: Prior, path: str | pathlib.Path) -> pathlib.Path:
     meta = {"config": to_dict(prior.config), "step": int(prior.step), "params_sha256": _sha256(data)}
     (path / CONFIG_FILE).write_text(yaml.safe_dump(meta, sort_keys=False))
     return path
+
+
+def prior_digest(path: str | pathlib.Path = DEFAULT_PRIOR) -> str:
+    """A prior folder's identity: the sha256 of its weights recorded in ``prior.yaml`` (which
+    :func:`load_prior` checks against ``params.msgpack``)."""
+    return str((yaml.safe_load((pathlib.Path(path) / CONFIG_FILE).read_text()) or {}).get("params_sha256", ""))
 
 
 def load_prior(path: str | pathlib.Path = DEFAULT_PRIOR) -> Prior:

@@ -3,8 +3,9 @@
 # internet) into sets under .whl/, so that each `device` call carries only the sets it needs within
 # the 64 MiB limit (gpu.sh installs every set that came), and the GL loader debs into .gl/.
 #   bash bench/fetch_gpu_wheels.sh
-# Sets (MiB): .whl/jax 27 (flax, optax, orbax and their needs: every stage), .whl/sim 26 (MuJoCo,
-# MJX, metaworld), .whl/torch 8 (diffusers, peft), .whl/dmc 22 (dm_control, lxml).
+# Sets (MiB): .whl/jax 7 (flax, optax, orbax and their needs: every stage), .whl/sim 26 (MuJoCo,
+# MJX, metaworld), .whl/torch 8 (diffusers, peft), .whl/dmc 22 (dm_control, lxml),
+# .whl/tensorstore 21 (orbax's store; the image has one: carry it only if the image's fails).
 # Trimmed: mujoco's experimental/ and C headers, dm_control's locomotion/manipulation/composer/
 # blender (the suite needs none), and metaworld's textures are shrunk to at most 256 px (the
 # benchmarks time rendering at the same resolution; pixel-parity tests run on CPU, not here).
@@ -20,7 +21,8 @@ fetch() {  # fetch SET NAME==VERSION...
     --platform manylinux_2_28_x86_64 --platform manylinux_2_27_x86_64 --platform manylinux_2_17_x86_64 \
     --platform manylinux_2_12_x86_64 --platform manylinux2014_x86_64 --platform manylinux1_x86_64 -d ".whl/$set" "$@"
 }
-fetch jax flax==0.12.8 optax==0.2.9 orbax-checkpoint==0.12.13 tensorstore==0.1.87 chex==0.1.92 treescope==0.1.11 \
+fetch tensorstore tensorstore==0.1.87
+fetch jax flax==0.12.8 optax==0.2.9 orbax-checkpoint==0.12.13 chex==0.1.92 treescope==0.1.11 \
   etils==1.15.0 humanize==4.17.0 msgpack==1.2.4 simplejson==4.3.0 aiofiles==25.1.0 toolz==1.2.0 \
   tensorboardx==2.6.5 protobuf==7.37.0 psutil==7.2.2 prometheus-client==0.27.0 \
   importlib-resources==7.1.0 zipp==4.1.2 fsspec==2026.9.0 rich==15.0.0 markdown-it-py mdurl pygments imageio

@@ -16,6 +16,7 @@ planning:
   seeds: [0, 1, 2, 3, 4]
   rollouts: 3
   max_steps: 200
+  actions_per_plan: 1
   ddim_steps: 25
 scores:
   seeds: [0, 1, 2, 3, 4]

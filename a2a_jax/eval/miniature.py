@@ -74,8 +74,9 @@ class DemoConfig:
 class PlanningConfig:
     seeds: tuple[int, ...] = (0, 1)  # table mean +- std over these
     rollouts: int = setting(2, min=1)  # per seed and task
-    max_steps: int = setting(50, min=1)  # agent steps per rollout (each action repeated action_repeat times)
+    max_steps: int = setting(100, min=1)  # agent steps per rollout (each action repeated action_repeat times)
     action_repeat: int = setting(2, min=1)  # env steps per agent step (official planning env: 2)
+    actions_per_plan: int = setting(4, min=1)  # agent steps per plan (official plan_count: 1; the GPU size's)
     ddim_steps: int = setting(10, min=1)  # paper: 25
 
 
@@ -98,10 +99,10 @@ class MiniatureConfig:
     demos: DemoConfig = DemoConfig()
     prior: str = ""  # a prior folder (a2a train-prior); "" = the one shipped in the package
     indomain: str = "indomain_miniature"  # config name or path of the in-domain model (the prior's frames, latents)
-    indomain_steps: int = setting(300, min=1)  # in-domain model training steps
-    indomain_clips: int = setting(64, min=1)  # clips in its latent cache (and the finetuning set)
+    indomain_steps: int = setting(1500, min=1)  # in-domain model training steps (batch: its config's)
+    indomain_clips: int = setting(256, min=1)  # clips in its latent cache (and the finetuning set)
     idm: str = "idm_tiny"  # config name or path of the inverse dynamics model
-    idm_epochs: int = setting(10, min=1)  # inverse dynamics epochs
+    idm_epochs: int = setting(40, min=1)  # inverse dynamics epochs
     finetune_steps: int = setting(100, min=1)  # direct finetuning steps of the prior
     finetune_batch: int = setting(4, min=1)  # its clips per step
     methods: tuple[str, ...] = setting(tuple(METHODS), choices=tuple(METHODS))  # table rows
@@ -231,15 +232,20 @@ def train_indomain(cfg: MiniatureConfig, demos: pathlib.Path, out: pathlib.Path,
     train(ind)
 
 
-def train_inverse_dynamics(cfg: MiniatureConfig, demos: pathlib.Path, out: pathlib.Path) -> None:
-    from a2a_jax.planning.train_idm import IDMTrainConfig, train_idm
+def idm_config(cfg: MiniatureConfig, demos: pathlib.Path, out: pathlib.Path):
+    from a2a_jax.planning.train_idm import IDMTrainConfig
 
     idm = load_config(IDMTrainConfig, cfg.idm)
-    idm = dataclasses.replace(idm, data=dataclasses.replace(idm.data, path=str(demos), tasks=cfg.seen_tasks),
-                              model=dataclasses.replace(idm.model, conv=dataclasses.replace(
-                                  idm.model.conv, image_size=cfg.render.height)),
-                              epochs=cfg.idm_epochs, out_dir=str(out / "idm"), resume=True)
-    train_idm(idm)
+    return dataclasses.replace(idm, data=dataclasses.replace(idm.data, path=str(demos), tasks=cfg.seen_tasks),
+                               model=dataclasses.replace(idm.model, conv=dataclasses.replace(
+                                   idm.model.conv, image_size=cfg.render.height)),
+                               epochs=cfg.idm_epochs, out_dir=str(out / "idm"), resume=True)
+
+
+def train_inverse_dynamics(cfg: MiniatureConfig, demos: pathlib.Path, out: pathlib.Path) -> None:
+    from a2a_jax.planning.train_idm import train_idm
+
+    train_idm(idm_config(cfg, demos, out))
 
 
 def finetune(cfg: MiniatureConfig, prior, demos: pathlib.Path, out: pathlib.Path) -> None:
@@ -266,7 +272,8 @@ def plan_methods(cfg: MiniatureConfig, prior: str, out: pathlib.Path) -> tuple[P
 def plan_config(cfg: MiniatureConfig, methods: Sequence[PlanMethod], out: pathlib.Path) -> EvalPlanConfig:
     p = cfg.planning
     return EvalPlanConfig(methods=tuple(methods), tasks=cfg.tasks, seeds=p.seeds, rollouts=p.rollouts,
-                          max_steps=p.max_steps, action_repeat=p.action_repeat, idm=str(out / "idm"), codec="prior",
+                          max_steps=p.max_steps, action_repeat=p.action_repeat, actions_per_plan=p.actions_per_plan,
+                          idm=str(out / "idm"), codec="prior",
                           sampler=SamplerConfig(num_steps=p.ddim_steps, guidance=None), render=cfg.render,
                           out_dir=str(out / "eval" / "plan"))
 
@@ -467,6 +474,23 @@ def resolve_prior(cfg: MiniatureConfig):
     return path, prior
 
 
+def stage_settings(cfg: MiniatureConfig, prior_path: str, out: pathlib.Path) -> dict[str, dict]:
+    """What each stage folder under ``out`` depends on, by content (the prior's weights by their
+    sha256, the resolved model configs): ``{folder: settings}``; a folder made otherwise is refused."""
+    from a2a_jax.prior import prior_digest
+
+    demos = {"tasks": cfg.tasks, "render": to_dict(cfg.render), "demos": to_dict(cfg.demos)}
+    seen = {**demos, "seen": cfg.seen_tasks}
+    model = {**seen, "prior": prior_digest(prior_path)}
+    indomain = {"config": to_dict(indomain_config(cfg, out)), "clips": cfg.indomain_clips}
+    idm = {"config": to_dict(idm_config(cfg, out / "demos", out))}
+    finetuned = {"steps": cfg.finetune_steps, "batch": cfg.finetune_batch, "clips": cfg.indomain_clips}
+    return {"demos": demos, "indomain": {**model, **indomain}, "idm": {**seen, **idm},
+            "prior_finetuned": {**model, **finetuned},
+            "eval": {**model, "planning": to_dict(cfg.planning), "scores": to_dict(cfg.scores), "indomain": indomain,
+                     "idm": idm, "finetune": finetuned}}
+
+
 def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.partial(print, flush=True)) -> dict:
     """Every stage (module docstring); prints and returns ``{"plan": table, "scores": ..., "markdown": str}``."""
     from a2a_jax.eval.plan_tables import markdown
@@ -477,23 +501,17 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     prior_path, prior = resolve_prior(cfg)
     reused: list[str] = []
     say = lambda m: log(f"[quickstart] {m}")
-    demo_settings = {"tasks": cfg.tasks, "render": to_dict(cfg.render), "demos": to_dict(cfg.demos)}
+    settings = stage_settings(cfg, prior_path, out)
     demos = out / "demos"
-    run_stage(Stage(demos, demo_settings), "demos", lambda: collect_demos(cfg, out, say), say, reused)
-    model_settings = {**demo_settings, "seen": cfg.seen_tasks, "prior": prior_path}
-    run_stage(Stage(out / "indomain", {**model_settings, "config": cfg.indomain, "steps": cfg.indomain_steps,
-                                       "clips": cfg.indomain_clips}),
+    run_stage(Stage(demos, settings["demos"]), "demos", lambda: collect_demos(cfg, out, say), say, reused)
+    run_stage(Stage(out / "indomain", settings["indomain"]),
               "in-domain model", lambda: train_indomain(cfg, demos, out, prior.codec), say, reused)
-    run_stage(Stage(out / "idm", {**model_settings, "config": cfg.idm, "epochs": cfg.idm_epochs}),
+    run_stage(Stage(out / "idm", settings["idm"]),
               "inverse dynamics model", lambda: train_inverse_dynamics(cfg, demos, out), say, reused)
     if "finetune" in cfg.methods:
-        run_stage(Stage(out / "prior_finetuned", {**model_settings, "steps": cfg.finetune_steps, "batch": cfg.finetune_batch,
-                                                  "clips": cfg.indomain_clips}),
+        run_stage(Stage(out / "prior_finetuned", settings["prior_finetuned"]),
                   "finetuned prior", lambda: finetune(cfg, prior, demos, out), say, reused)
-    eval_settings = {**model_settings, "planning": to_dict(cfg.planning), "scores": to_dict(cfg.scores),
-                     "indomain": [cfg.indomain, cfg.indomain_steps], "idm": [cfg.idm, cfg.idm_epochs],
-                     "finetune": cfg.finetune_steps}
-    ev = Stage(out / "eval", eval_settings)
+    ev = Stage(out / "eval", settings["eval"])
     if ev.done():
         reused.append("evaluation")
     ev.mark(False)
