@@ -7,7 +7,8 @@
   file's keys over that file's; files list only what differs from their base / the dataclass.
 * A nested section whose dataclass has a ``from_name`` classmethod may be given as one string
   (``reward.large=animatelcm``: :meth:`a2a_jax.stacks.AnimateDiffConfig.from_name`) or as a
-  mapping of its fields over the default its parent declares.
+  mapping of its fields over the default its parent declares, or over the value a base file or
+  the config file named (``reward.large.latent_size=8`` over ``reward.large: animatelcm``).
 * Values are checked when the config loads: types (numbers as a user writes them, ``1e-4``,
   ``.5``, ``5.``), and the bounds / choices / output suffixes a field declares with
   :func:`setting` (``n_envs: int = setting(1, min=1)``).
@@ -85,10 +86,15 @@ def config_path(name_or_path: str | pathlib.Path) -> pathlib.Path:
     return path
 
 
-def read_yaml(name_or_path: str | pathlib.Path, _chain: tuple[pathlib.Path, ...] = (),
-              inherit: bool = True) -> dict[str, Any]:
+def read_yaml(name_or_path: str | pathlib.Path, inherit: bool = True) -> dict[str, Any]:
     """The mapping of a config file, with its ``base:`` chain merged under it (``inherit=False``:
     ``base`` is an ordinary key, for configs with a field of that name, e.g. AnimateDiffConfig's)."""
+    return functools.reduce(merge, read_layers(name_or_path, inherit=inherit), {})
+
+
+def read_layers(name_or_path: str | pathlib.Path, _chain: tuple[pathlib.Path, ...] = (),
+                inherit: bool = True) -> list[dict[str, Any]]:
+    """The mappings of a config file's ``base:`` chain, the first base first and the file last."""
     path = config_path(name_or_path)
     if path.resolve() in _chain:
         raise ConfigError(f"config {str(path)!r} is its own base (chain: {' -> '.join(map(str, _chain))})")
@@ -100,10 +106,10 @@ def read_yaml(name_or_path: str | pathlib.Path, _chain: tuple[pathlib.Path, ...]
         raise ConfigError(f"config file {str(path)!r} must hold a mapping of keys, got {type(values).__name__}")
     base = values.pop("base", None) if inherit else None
     if base is None:
-        return values
+        return [values]
     if not isinstance(base, str):
         raise ConfigError(f"base: in {str(path)!r} must name one config, got {base!r}")
-    return merge(read_yaml(base, (*_chain, path.resolve())), values)
+    return [*read_layers(base, (*_chain, path.resolve())), values]
 
 
 def parse_overrides(overrides: Sequence[str]) -> dict[str, Any]:
@@ -182,6 +188,8 @@ def _coerce(hint: Any, value: Any, where: str, default: Any = None) -> Any:
             raise ConfigError(f"{where}: {_message(e)}") from e
     if dataclasses.is_dataclass(hint):
         return from_dict(hint, value, where + ".", default if isinstance(default, hint) else None)
+    if dict in (hint, origin) and isinstance(value, dict) and isinstance(default, dict):
+        return merge(default, value)  # a mapping field: keys over its value so far
     if origin in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(hint) if a is not type(None)]
         if value is None:
@@ -242,10 +250,15 @@ def _check_limits(field: dataclasses.Field, value: Any, where: str) -> None:
 
 
 def load_config(cls: type[T], name_or_path: str | pathlib.Path, overrides: Sequence[str] = ()) -> T:
-    """YAML file (by name in ``configs/`` or path, ``base:`` chain merged) + ``key=value``
-    overrides -> ``cls``."""
+    """YAML file (by name in ``configs/`` or path) + ``key=value`` overrides -> ``cls``: each file of
+    the ``base:`` chain, then the overrides, applies over the config built so far (:func:`from_dict`'s
+    ``base``), so a mapping given for a section an earlier layer named by one string sets fields of
+    the named value (``reward.large: animatelcm`` + ``reward.large.dtype=float32``: AnimateLCM in float32)."""
     inherit = "base" not in {f.name for f in dataclasses.fields(cls)}
-    return from_dict(cls, merge(read_yaml(name_or_path, inherit=inherit), parse_overrides(overrides)))
+    cfg = None
+    for layer in [*read_layers(name_or_path, inherit=inherit), parse_overrides(overrides)]:
+        cfg = from_dict(cls, layer, base=cfg)
+    return cfg
 
 
 def split_cli_args(default_name: str, args: Sequence[str]) -> tuple[str, list[str]]:

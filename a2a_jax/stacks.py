@@ -106,6 +106,20 @@ def resolve_large(large: str) -> AnimateDiffConfig:
     return AnimateDiffConfig(base=large, motion_adapter="", controlnet="", motion_lora="")
 
 
+def with_overrides(cfg: AnimateDiffConfig, overrides: dict) -> AnimateDiffConfig:
+    """``cfg`` with the fields ``overrides`` gives (eval-plan / fvd ``large_overrides``, e.g.
+    ``{latent_size: 8, dtype: float32}`` for a CPU dry run); unknown keys and wrong types are
+    refused (ConfigError)."""
+    from a2a_jax.config import from_dict
+
+    return from_dict(AnimateDiffConfig, overrides, base=cfg)
+
+
+def check_overrides(overrides: dict) -> None:
+    """Refuses (ConfigError) ``overrides`` that are not AnimateDiffConfig fields of the right types."""
+    with_overrides(ANIMATEDIFF, overrides)
+
+
 def check_large_name(large: str) -> None:
     """Refuses (ConfigError) a shipped config or an existing YAML file named as a large model whose
     keys are not AnimateDiffConfig's; a name of files not yet there is checked when a verb validates."""

@@ -49,7 +49,16 @@ from a2a_jax.planning.codec import CODECS, animatediff_codec, sharded_codec, sta
 from a2a_jax.planning.planner import OraclePlanner, PlanModel, VideoPlanner, closed_loop, sharded_plan_model
 from a2a_jax.progress import Progress
 from a2a_jax.prompts import prompt_table, prompts_for
-from a2a_jax.stacks import STACKS, check_large_name, is_config_name, missing_parts, resolve_large
+from a2a_jax.stacks import (
+    STACKS,
+    AnimateDiffConfig,
+    check_large_name,
+    check_overrides,
+    is_config_name,
+    missing_parts,
+    resolve_large,
+    with_overrides,
+)
 from ports.render import RenderConfig
 
 EVAL_TASKS = tuple(t for t, p in prompt_table().items() if p.eval and p.domain == "metaworld")
@@ -88,6 +97,9 @@ class EvalPlanConfig:
     action_repeat: int = setting(2, min=1)  # official planning env (adapt2act src/env.py: mw_action_repeat=2)
     idm: str = "runs/idm"  # inverse dynamics run (a2a train-idm out_dir)
     codec: str = setting("animatediff", choices=CODECS)  # frames <-> latents: the large model's VAE, or standin
+    # AnimateDiffConfig fields set on every method's AnimateDiff (large_kind animatediff) after its name is
+    # resolved, e.g. large_overrides.latent_size=8 large_overrides.dtype=float32 (a CPU dry run)
+    large_overrides: dict = setting(default_factory=dict, check=check_overrides)
     sampler: SamplerConfig = SamplerConfig(guidance=None)
     oracle_horizon: int = setting(1, min=1)  # frames ahead the oracle planner shows (mode oracle)
     render: RenderConfig = RenderConfig(height=512, width=512)
@@ -143,7 +155,7 @@ def validate(cfg: EvalPlanConfig) -> None:
             raise ConfigError(f"method {m.name!r}: codec={cfg.codec} takes the codec of a {cfg.codec} large model; "
                               f"large_kind is {m.large_kind!r} (use codec=standin)")
         if comp.uses_large or cfg.codec in OWN_CODECS:
-            gone = large_missing(m)
+            gone = large_missing(m, cfg.large_overrides)
             if gone:
                 missing.append(f"method {m.name!r} ({m.mode}): large model {m.large_kind} {m.large!r} not found: missing "
                                + ", ".join(gone) + (" (its VAE is the codec)" if not comp.uses_large else ""))
@@ -177,8 +189,13 @@ def indomain_plan_model(run_dir: str, prompt_kind: str = "in_domain", ema: bool 
     return PlanModel(score, cond)
 
 
-def large_missing(m: PlanMethod) -> list[str]:
-    """What of method ``m``'s large model is not on disk (empty: all there)."""
+def method_large(m: PlanMethod, overrides: dict) -> AnimateDiffConfig:
+    """Method ``m``'s AnimateDiff (large_kind animatediff): its named model with the run's ``large_overrides``."""
+    return with_overrides(resolve_large(m.large), overrides)
+
+
+def large_missing(m: PlanMethod, overrides: dict) -> list[str]:
+    """What of method ``m``'s large model (with the run's ``large_overrides``) is not on disk (empty: all there)."""
     if m.large_kind == "indomain":
         return [] if has_checkpoint(m.large) else [f"in-domain run {m.large!r}"]
     if m.large_kind == "prior":
@@ -188,7 +205,7 @@ def large_missing(m: PlanMethod) -> list[str]:
     if not m.large:
         return ["large (no model named)"]
     if m.large in STACKS or is_config_name(m.large) or pathlib.Path(m.large).exists():
-        return missing_parts(resolve_large(m.large))  # a named file's keys were checked when the config loaded
+        return missing_parts(method_large(m, overrides))  # a named file's keys were checked when the config loaded
     return [m.large]
 
 
@@ -233,7 +250,7 @@ def load_method(cfg: EvalPlanConfig, method: PlanMethod, mesh=None, frames: int 
     if method.large_kind == "animatediff" and (comp.uses_large or cfg.codec == "animatediff"):
         from ports.animatediff import load_animatediff_replicas
 
-        large = resolve_large(method.large)
+        large = method_large(method, cfg.large_overrides)
         if frames is not None:
             large = dataclasses.replace(large, num_frames=frames + bool(large.controlnet))
         ads = load_animatediff_replicas(large, mesh)

@@ -47,6 +47,7 @@ from a2a_jax.eval.plan import PlanMethod, has_checkpoint, large_missing, load_me
 from a2a_jax.progress import Progress
 from a2a_jax.prompts import prompt_table
 from a2a_jax.report import markdown_table
+from a2a_jax.stacks import check_overrides
 
 SEEN = tuple(t for t, p in prompt_table().items() if p.domain == "metaworld" and p.seen)
 UNSEEN = tuple(t for t, p in prompt_table().items() if p.domain == "metaworld" and not p.seen)
@@ -75,6 +76,7 @@ class FvdConfig:
     kinds: tuple[str, ...] = setting(KINDS, choices=KINDS)  # free-form generation and / or continued denoising
     batch_size: int = setting(8, min=1)  # videos per sampler call
     codec: str = setting("animatediff", choices=("animatediff", "standin"))  # the large model's VAE, or standin
+    large_overrides: dict = setting(default_factory=dict, check=check_overrides)  # as eval-plan's large_overrides
     sampler: SamplerConfig = SamplerConfig(guidance=None)
     continued: ContinuedConfig = ContinuedConfig()
     i3d: I3DLoadConfig = I3DLoadConfig()
@@ -111,7 +113,7 @@ def validate(cfg: FvdConfig) -> None:
         comp = m.composition()
         if comp.uses_small and not has_checkpoint(m.indomain):
             missing.append(f"method {m.name!r} ({m.mode}): in-domain run {m.indomain!r} has no checkpoint")
-        gone = large_missing(m)
+        gone = large_missing(m, cfg.large_overrides)
         if (comp.uses_large or cfg.codec == "animatediff") and gone:
             missing.append(f"method {m.name!r} ({m.mode}): large model {m.large_kind} {m.large!r} not found: missing {', '.join(gone)}")
     if missing:
@@ -307,7 +309,8 @@ def _models(cfg: FvdConfig, method: PlanMethod, frames: int):
     """(small, large, codec) of a method generating ``frames`` frames, loaded as eval-plan loads them."""
     from a2a_jax.eval.plan import EvalPlanConfig
 
-    models = load_method(EvalPlanConfig(methods=(method,), codec=cfg.codec), method, frames=frames)
+    plan_cfg = EvalPlanConfig(methods=(method,), codec=cfg.codec, large_overrides=cfg.large_overrides)
+    models = load_method(plan_cfg, method, frames=frames)
     return models.get("small"), models.get("large"), models["codec"]
 
 
