@@ -71,6 +71,12 @@ class BatchedEnv:
                             "(or unset JAX_ENABLE_X64)")
         return jax.vmap(self.reset_one)(jax.random.split(key, n_envs))
 
+    def default_render_config(self):
+        """The view ``render`` shows without a config (ports.render.RenderConfig's defaults)."""
+        from ports.render import RenderConfig
+
+        return RenderConfig()
+
     def step_batched(self, state: State, action) -> State:
         action = jnp.asarray(action, jnp.float32)
         expected = state.obs.shape[:-1] + (self.action_dim,)

@@ -106,7 +106,7 @@ def rollout_videos(cfg: DiscriminateConfig) -> tuple[np.ndarray, np.ndarray]:
     task = name.task
     env = make_env(task)
     state0 = env.reset(jax.random.key(cfg.seed), 1)
-    render = frame_render_config(cfg.reward.frames)
+    render = frame_render_config(cfg.reward.frames, env)
     videos = []
     for policy in (expert_policy(task), jittery_policy):
         _, trace = rollout(env, policy, state0, cfg.video_steps)

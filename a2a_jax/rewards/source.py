@@ -35,7 +35,8 @@ REWARD_PRIOR_STRENGTH = {("animatediff", "pa"): 0.1, ("animatediff", "ipa"): 0.1
 @dataclasses.dataclass(frozen=True)
 class FrameConfig:
     """Frames the video model scores (official: 512² renders, corner2 moved, for MetaWorld).
-    ``camera=""``: the env's default view and size (DMC: camera 0, 480 px humanoid / 512 px dog)."""
+    ``camera=""``: the env's own view (DMC: camera 0, natural look), at height x width too (the
+    paper's: 480 px humanoid, 512 px dog)."""
 
     height: int = setting(512, min=1)  # frame height (px)
     width: int = setting(512, min=1)  # frame width (px)
@@ -89,13 +90,13 @@ class RewardSource:
     encode: Callable[[np.ndarray], jax.Array]
 
 
-def frame_render_config(f: FrameConfig):
-    """ports.render.RenderConfig of the scored frames; None (the env's own view) when ``camera`` is ""."""
-    if not f.camera:
-        return None
+def frame_render_config(f: FrameConfig, env):
+    """ports.render.RenderConfig of the scored frames of ``env``: ``camera`` (corner2 moved as the
+    official code), or for ``camera=""`` the env's own view, at height x width."""
     from ports.render import RenderConfig
 
-    return RenderConfig(height=f.height, width=f.width, camera=f.camera)
+    view = RenderConfig(camera=f.camera) if f.camera else env.default_render_config()
+    return dataclasses.replace(view, height=f.height, width=f.width)
 
 
 def indomain_text_embedding(path: str, prompt: str) -> jax.Array:

@@ -196,7 +196,7 @@ class RunResult:
 def _frame_fn(env, source: RewardSource | None, cfg: SuperviseConfig):
     if source is None:
         return None
-    render_cfg = frame_render_config(cfg.reward.frames)
+    render_cfg = frame_render_config(cfg.reward.frames, env)
     return lambda state: source.encode(env.render(state, render_cfg))
 
 

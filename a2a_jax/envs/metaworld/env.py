@@ -128,9 +128,7 @@ class MetaWorldEnv(BatchedEnv):
     def render(self, state: State, config=None):
         """uint8 (B, H, W, 3) frames of ``state`` from ``config.camera`` (default: corner2
         moved as the official code, 128 px, upright)."""
-        from ports.render import RenderConfig
-
-        renderer = self._renderer(config or RenderConfig())
+        renderer = self._renderer(config or self.default_render_config())
         return renderer.render(state.data.qpos, state.data.mocap_pos, state.data.mocap_quat,
                                state.edits.body_pos, state.edits.site_pos)
 
