@@ -14,6 +14,8 @@ renderer uploads them) and makes the floor material matte.
 
 from __future__ import annotations
 
+import functools
+
 import mujoco
 import numpy as np
 
@@ -57,21 +59,30 @@ def _cube_directions(size: int) -> np.ndarray:
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
+@functools.cache
 def sky_texture(size: int, seed: int = 0) -> np.ndarray:
-    """uint8 (6·size, size, 3) cube-map sky: blue zenith, pale horizon, scattered clouds."""
+    """uint8 (6·size, size, 3) cube-map sky: blue zenith, pale horizon, scattered clouds. Cached and
+    read-only (the suite's 800 px cube map is 3.8M view directions), made 64 rows at a time."""
     rng = np.random.default_rng(seed)
-    d = _cube_directions(size)
+    directions = _cube_directions(size).reshape(6 * size, size, 3)
+    # clouds: a smooth random function of the direction (sum of random plane waves)
+    freqs = rng.standard_normal((48, 3)) * rng.uniform(2.0, 9.0, (48, 1))
+    phases = rng.uniform(0, 2 * np.pi, 48)
+    sky = np.concatenate([_sky_pixels(directions[i:i + 64], freqs, phases) for i in range(0, 6 * size, 64)])
+    sky.setflags(write=False)
+    return sky
+
+
+def _sky_pixels(d: np.ndarray, freqs: np.ndarray, phases: np.ndarray) -> np.ndarray:
+    """uint8 (..., 3) sky colours of unit view directions ``d`` (..., 3) (+Y up)."""
     up = d[..., 1]  # sine of the elevation
     zenith, horizon, ground = np.array([0.22, 0.45, 0.85]), np.array([0.78, 0.86, 0.95]), np.array([0.42, 0.50, 0.36])
     w = np.clip(up, 0, 1)[..., None] ** 0.6
     rgb = np.where(up[..., None] >= 0, horizon + (zenith - horizon) * w, ground)
-    # clouds: a smooth random function of the direction (sum of random plane waves)
-    freqs = rng.standard_normal((48, 3)) * rng.uniform(2.0, 9.0, (48, 1))
-    phases = rng.uniform(0, 2 * np.pi, 48)
-    field = np.sin(d @ freqs.T + phases).sum(-1) / np.sqrt(48)
+    field = np.sin(d @ freqs.T + phases).sum(-1) / np.sqrt(len(phases))
     cover = np.clip((field - 0.4) / 0.9, 0, 1) * np.clip(up / 0.08, 0, 1)
     rgb = rgb * (1 - 0.85 * cover[..., None]) + 0.97 * 0.85 * cover[..., None]
-    return (np.clip(rgb, 0, 1) * 255).astype(np.uint8).reshape(6 * size, size, 3)
+    return (np.clip(rgb, 0, 1) * 255).astype(np.uint8)
 
 
 def _texture_pixels(model: mujoco.MjModel, tex: int) -> np.ndarray:
