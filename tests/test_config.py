@@ -249,6 +249,37 @@ def test_a_large_model_is_named_one_way_and_checked_at_load(tmp_path):
     assert later.methods[0].large.endswith("no.yaml")  # not there yet: eval-plan's checkpoint check names it
 
 
+def test_overrides_set_fields_of_a_named_large_model(tmp_path):
+    """A run changes some fields of a large model named by one string, keeping the rest of it: key=value
+    overrides (and a file over its base) set fields of the named stack; eval-plan / fvd, whose
+    methods name their models, take large_overrides for every method's AnimateDiff. Unknown keys
+    and wrong types are refused at load, naming the key."""
+    from a2a_jax.eval.plan import EvalPlanConfig, method_large
+    from a2a_jax.eval.video_quality import FvdConfig
+    from a2a_jax.stacks import ANIMATELCM, resolve_large
+
+    small = dataclasses.replace(ANIMATELCM, latent_size=8, dtype="float32")
+    sup = _load("supervise")
+    assert load_config(sup, "paper/supervision_metaworld_animatelcm",
+                       ["reward.large.latent_size=8", "reward.large.dtype=float32"]).reward.large == small
+    (tmp_path / "small.yaml").write_text("base: paper/supervision_metaworld_animatelcm\n"
+                                         "reward: {large: {latent_size: 8, dtype: float32}}\n")
+    assert load_config(sup, tmp_path / "small.yaml").reward.large == small
+    over = ["large_overrides.latent_size=8", "large_overrides.dtype=float32"]
+    for cls, name in ((EvalPlanConfig, "paper/planning_metaworld"), (FvdConfig, "paper/fvd_freeform")):
+        cfg = load_config(cls, name, over)
+        for m in cfg.methods:
+            assert method_large(m, cfg.large_overrides) == dataclasses.replace(resolve_large(m.large), latent_size=8,
+                                                                                dtype="float32"), m.name
+        assert method_large(cfg.methods[0], load_config(cls, name).large_overrides) == resolve_large(cfg.methods[0].large)
+    with pytest.raises(ConfigError, match=r"^large_overrides: unknown key\(s\) \['latnt_size'\].*did you mean 'latent_size'"):
+        load_config(EvalPlanConfig, "eval_plan", ["large_overrides.latnt_size=8"])
+    with pytest.raises(ConfigError, match="^large_overrides: latent_size must be a whole number, got 'eight'"):
+        load_config(FvdConfig, "fvd", ["large_overrides.latent_size=eight"])
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['latnt_size'\] in reward\.large"):
+        load_config(sup, "paper/supervision_metaworld_animatelcm", ["reward.large.latnt_size=8"])
+
+
 def test_help_reads_the_comments_of_inherited_fields():
     from a2a_jax.config import describe
     from ports.adaptation_config import FinetuneConfig

@@ -154,6 +154,17 @@ def test_render_equals_dm_control_camera_0_and_natural_look_is_grass(task):
 
 
 
+def test_reward_frames_of_the_own_view_take_their_size():
+    """reward.frames with camera '' (the DMC tables') is the env's own view (camera 0, natural look)
+    at reward.frames' height x width, so a run can shrink the scored frames."""
+    from a2a_jax.rewards.source import FrameConfig, frame_render_config
+
+    env = make_env("dmc-dog-walk")
+    view = frame_render_config(FrameConfig(height=32, width=24, camera=""), env)
+    assert view == dataclasses.replace(env.default_render_config(), height=32, width=24)
+    assert env.render(env.reset(jax.random.key(0), 1), view).shape == (1, 32, 24, 3)
+
+
 def test_frames_stay_right_after_many_render_configs():
     """Host renderers live as long as the process: with an evicting cache of 4, the fifth
     config freed a GL context, and later frames came out garbled (measured: mean 192 vs 63)."""

@@ -40,7 +40,7 @@ class FrameConfig:
 
     height: int = setting(512, min=1)  # frame height (px)
     width: int = setting(512, min=1)  # frame width (px)
-    camera: str = "corner2"  # camera name ("": the env's default view and size)
+    camera: str = "corner2"  # camera name ("": the env's own view, at height x width)
 
 
 @dataclasses.dataclass(frozen=True)
