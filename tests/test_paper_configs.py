@@ -1,5 +1,6 @@
 """configs/paper/: every table's config loads into its verb's dataclass (unknown keys refused at load
-time), names its large model through the stacks, and checks its checkpoints before any work."""
+time), names its large model through the stacks, checks its checkpoints before any work, and, from
+a folder laid out as the public repositories (tiny models), takes a step through its own verb."""
 
 import pytest
 
@@ -95,7 +96,7 @@ def public_layout(tmp_path_factory):
     from ports.tiny_checkpoints import build_paper_checkpoints
 
     root = tmp_path_factory.mktemp("work")
-    build_paper_checkpoints(root / "checkpoints")
+    build_paper_checkpoints(root / "checkpoints", vae_factor=8)  # SD's factor: 64 px frames -> 8x8 latents
     train(load_config(IndomainTrainConfig, "indomain_tiny", [f"out_dir={root / 'runs/indomain'}", "steps=1",
                                                              "model.frames=8", "model.latent_size=8", "sample_every=0",
                                                              "log_every=1"]))
@@ -110,8 +111,8 @@ def public_layout(tmp_path_factory):
 @pytest.mark.parametrize("table", TABLES)
 def test_paper_config_loads_its_models_from_the_public_layout(table, public_layout, monkeypatch):
     """Every table's config, run from a folder laid out as documented, finds and loads each of its
-    methods' models through the verbs' own loaders (models only: a step at the stacks' 64² latents
-    takes minutes per call on CPU, docs/protocol.md)."""
+    methods' models through the verbs' own loaders, as configured (64² latents: a step of each is
+    taken at 8² by test_paper_table_takes_a_step_from_the_public_layout)."""
     import dataclasses
 
     monkeypatch.chdir(public_layout)
@@ -141,3 +142,104 @@ def test_paper_config_loads_its_models_from_the_public_layout(table, public_layo
                 assert large.leading_frames == 1 and large.score.num_frames == P + 1, (table, m.name)  # SparseCtrl frame
             if comp.uses_small:
                 assert models["small"].score.num_frames == P, (table, m.name)
+
+
+# --------------------------------------------------------------------- a step of every table
+
+# every table at a dry run's size, by overrides only: the stacks at 8x8 latents in float32 (64 px
+# frames through the tiny VAE's factor 8), the table's first task, one seed / rollout, 2 sampler
+# steps; TD-MPC one round of 8 agent steps (random actions) and one update; FVD 2 videos per set
+REWARD = ["reward.large.latent_size=8", "reward.large.dtype=float32", "reward.frames.height=64", "reward.frames.width=64",
+          "reward.indomain_dir=runs/indomain", "reward.indomain_text=text.npz"]
+SMALL = {
+    "planning": ["large_overrides.latent_size=8", "large_overrides.dtype=float32", "seeds=[0]", "rollouts=1",
+                 "max_steps=1", "sampler.num_steps=2", "render.height=64", "render.width=64", "render.fast=true"],
+    "supervision": [*REWARD, "seeds=[1]", "physics.backend=mujoco", "tdmpc.iterations=1", "tdmpc.num_samples=8",
+                    "tdmpc.num_elites=2", "tdmpc.horizon=2", "tdmpc.batch_size=4", "tdmpc.seed_steps=8",
+                    "tdmpc.enc_dim=16", "tdmpc.mlp_dim=16", "tdmpc.latent_dim=8", "episode_length=8", "train_steps=8",
+                    "eval_every=8", "eval_episodes=1", "gif_episodes=1", "gif_size=32"],
+    "fvd": ["large_overrides.latent_size=8", "large_overrides.dtype=float32", "seen_tasks=[door-close]",
+            "unseen_tasks=[drawer-close]", "videos=2", "batch_size=2", "sampler.num_steps=2", "continued.num_steps=2",
+            "i3d.random_init=true", "i3d.checkpoint=''", "i3d.model.resolution=32", "i3d.model.width_divisor=16",
+            "i3d.model.num_classes=16", "i3d.batch_size=2", "strip_videos=1"],
+    "discrimination": [*REWARD, "context_windows=[8]", "strides=[4]", "noise_levels=[700]", "repeats=1",
+                       "video_steps=12"],
+}
+VERBS = {"planning": "eval-plan", "supervision": "supervise", "fvd": "fvd", "discrimination": "discriminate"}
+
+
+@pytest.fixture(scope="module")
+def dry_layout(public_layout):
+    """The public layout plus what the tables read besides models: one expert demo of a seen and an
+    unseen task (64 px; FVD's real clips, the IDM's data), an IDM run trained on them for a step,
+    and ``text.npz``: the in-domain prompts' text embeddings for the rewards (the in-domain run,
+    trained on synthetic clips, has no cache of its own)."""
+    import numpy as np
+
+    from a2a_jax.data.collect import CollectConfig, PolicySpec, collect
+    from a2a_jax.data.latents import LatentClips, save_latent_cache
+    from a2a_jax.planning.codec import standin_text
+    from a2a_jax.planning.train_idm import IDMTrainConfig, train_idm
+    from a2a_jax.prompts import prompts_for
+    from a2a_jax.train.indomain import IndomainTrainConfig
+    from ports.render import RenderConfig
+
+    demos = public_layout / "outputs/demos/fvd"
+    collect(CollectConfig(out=str(demos), tasks=("door-close", "drawer-close"), policies=(PolicySpec("expert", 1.0, 1),),
+                          batch_size=1, max_steps=150, render=RenderConfig(height=64, width=64, fast=True)),
+            log=lambda s: None)
+    train_idm(load_config(IDMTrainConfig, "idm_tiny", [f"data.path={demos}", f"out_dir={public_layout / 'runs/idm'}",
+                                                        "epochs=1", "batch_size=128"]))
+    prompts = [prompts_for(t).in_domain for t in ("door-close", "door-open", "dmc-humanoid-walk", "dmc-dog-walk")]
+    run = load_config(IndomainTrainConfig, public_layout / "runs/indomain/config.yaml")
+    text = standin_text(prompts, run.data.synthetic_text_len, run.model.text_dim)  # what the run trained with
+    latents = np.zeros((len(prompts), 1, 1, 1, run.model.latent_channels), np.float32)
+    save_latent_cache(public_layout / "text.npz", LatentClips(latents, text, tuple(prompts)))
+    return public_layout
+
+
+@pytest.mark.parametrize("table", TABLES)
+def test_paper_table_takes_a_step_from_the_public_layout(table, dry_layout, tmp_path, monkeypatch):
+    """Every table's config through its own verb (the CLI, in process) from the public layout, made
+    small by overrides only (:data:`SMALL`): each of its methods (supervision / discrimination: the
+    table's mode, IPA) takes a step and the verb writes the table's outputs."""
+    import json
+
+    import imageio.v2 as imageio
+    import numpy as np
+
+    from a2a_jax import cli
+
+    monkeypatch.chdir(dry_layout)
+    cfg = _config(table)
+    family, out = table.split("_")[0], tmp_path / "out"
+    task = [f"tasks=[{cfg.tasks[0]}]"] if hasattr(cfg, "tasks") else []
+    where = f"out={out / 'grid.md'}" if family == "discrimination" else f"out_dir={out}"
+    assert cli.run([VERBS[family], f"config=paper/{table}", *SMALL[family], *task, where]) == 0
+    names = [m.name for m in getattr(cfg, "methods", ())]
+    if family == "planning":
+        rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+        assert sorted(r["method"] for r in rows) == sorted(names) and json.loads((out / "table.json").read_text())["methods"] == names
+        assert all(r["task"] == cfg.tasks[0] and isinstance(r["success"], bool) for r in rows)
+        for name in names:  # 2 frames: the first and the one reached; each the frame then its 8-frame plan
+            gif = np.stack(imageio.mimread(out / "gifs" / name / f"{cfg.tasks[0]}.gif"))
+            assert gif.shape == (2, 64, 9 * 64, 3) and gif[0, :, 64:].std() > 0, name
+    elif family == "supervision":
+        run = out / cfg.tasks[0] / cfg.reward.composition.mode / "seed_1"
+        (row,) = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+        assert row["step"] == 8 and "total_loss" in row and all(np.isfinite(v) for v in row.values())  # one update
+        assert row["episode_reward"] != row["episode_gt_reward"]  # the TADPoLe reward entered the buffer
+        result = json.loads((run / "result.json").read_text())
+        assert result["step"] == 8 and np.isfinite(result["return"]) and (run / "rollout_8.gif").stat().st_size > 0
+    elif family == "fvd":
+        (kind,) = cfg.kinds
+        scores = json.loads((out / "fvd.json").read_text())["fvd"][kind]
+        assert sorted(scores) == sorted(names)
+        assert all(sorted(c) == ["seen", "unseen"] and np.isfinite(list(c.values())).all() for c in scores.values())
+        if kind == "continued":  # rows: noised input, result, ground truth of 16-frame clips
+            assert imageio.imread(out / "strips" / f"{names[0]}_seen.png").shape == (3 * 64, 16 * 64, 3)
+    else:
+        lines = (out / "grid.md").read_text().splitlines()
+        assert lines[0] == f"# Policy discrimination: {cfg.task}, {cfg.reward.composition.mode}"
+        (cells,) = [line.split("|")[1:-1] for line in lines[4:]]  # one setting: context 8, stride 4, noise 700
+        assert [c.strip() for c in cells[:3]] == ["8", "4", "700"] and all(np.isfinite(float(c)) for c in cells[3:6])
