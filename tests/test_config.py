@@ -254,6 +254,11 @@ def test_overrides_set_fields_of_a_named_large_model(tmp_path):
     overrides (and a file over its base) set fields of the named stack; eval-plan / fvd, whose
     methods name their models, take large_overrides for every method's AnimateDiff. Unknown keys
     and wrong types are refused at load, naming the key."""
+    import functools
+
+    import yaml
+
+    from a2a_jax.config import parse_overrides
     from a2a_jax.eval.plan import EvalPlanConfig, method_large
     from a2a_jax.eval.video_quality import FvdConfig
     from a2a_jax.stacks import ANIMATELCM, resolve_large
@@ -265,6 +270,13 @@ def test_overrides_set_fields_of_a_named_large_model(tmp_path):
     (tmp_path / "small.yaml").write_text("base: paper/supervision_metaworld_animatelcm\n"
                                          "reward: {large: {latent_size: 8, dtype: float32}}\n")
     assert load_config(sup, tmp_path / "small.yaml").reward.large == small
+    from ports.adaptation_config import DreamBoothConfig, FinetuneConfig
+
+    for cls, name, key in ((FinetuneConfig, "finetune", "animatediff"), (DreamBoothConfig, "dreambooth", "animatediff"),
+                           (_load("discriminate"), "discriminate", "reward.large")):  # a file names the stack
+        (tmp_path / f"{name}.yaml").write_text(yaml.safe_dump({"base": name, **parse_overrides([f"{key}=animatelcm"])}))
+        cfg = load_config(cls, tmp_path / f"{name}.yaml", [f"{key}.latent_size=8", f"{key}.dtype=float32"])
+        assert functools.reduce(getattr, key.split("."), cfg) == small, name
     over = ["large_overrides.latent_size=8", "large_overrides.dtype=float32"]
     for cls, name in ((EvalPlanConfig, "paper/planning_metaworld"), (FvdConfig, "paper/fvd_freeform")):
         cfg = load_config(cls, name, over)
