@@ -31,7 +31,7 @@ def tiny_config(out_dir, prior, indomain="indomain_tiny") -> MiniatureConfig:
         render=RenderConfig(height=32, width=32, fast=True),
         demos=miniature.DemoConfig(expert_episodes=2, suboptimal_episodes=2, max_steps=100, batch_size=4),  # experts succeed by ~80
         indomain_steps=4, indomain_clips=8, idm_epochs=1, finetune_steps=2, methods=("indomain", "ipa", "finetune"),
-        planning=miniature.PlanningConfig(seeds=(0,), rollouts=4, max_steps=2, ddim_steps=2),  # 4 envs: the demos' batch
+        planning=miniature.PlanningConfig(seeds=(0,), rollouts=4, max_steps=3, actions_per_plan=2, ddim_steps=2),  # 4 envs
         scores=miniature.ScoresConfig(seeds=(0, 1), episodes=1, clips=2,
                                       continued=miniature.ContinuedConfig(num_steps=2)),
         out_dir=str(out_dir))
@@ -98,7 +98,7 @@ def test_killed_evaluation_resumes_to_the_uninterrupted_result(first_run):
 
 def test_stage_made_with_other_settings_is_refused_naming_it(first_run):
     cfg, _ = first_run
-    with pytest.raises(UserError, match=r"indomain was made with other settings \(changed: \['steps'\]\)"):
+    with pytest.raises(UserError, match=r"indomain was made with other settings \(changed: \['config.steps'\]\)"):
         run_miniature(dataclasses.replace(cfg, indomain_steps=cfg.indomain_steps + 1))
 
 

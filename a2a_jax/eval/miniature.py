@@ -147,6 +147,18 @@ def _digest(settings: dict) -> str:
     return hashlib.sha256(json.dumps(settings, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
+def changed_keys(old: dict, new: dict, prefix: str = "") -> list[str]:
+    """Dotted paths of the leaves that differ between two nested settings dicts."""
+    out = []
+    for k in sorted(set(old) | set(new)):
+        a, b = old.get(k), new.get(k)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += changed_keys(a, b, f"{prefix}{k}.")
+        elif a != b:
+            out.append(prefix + k)
+    return out
+
+
 class Stage:
     """A folder made by one step of the pipeline; ``<out_dir>/stages/<folder>.json`` records the
     settings that made it and whether it finished. ``done()``: finished with these settings (reuse it);
@@ -160,8 +172,7 @@ class Stage:
             return False
         saved = json.loads(self.marker.read_text())
         if saved["digest"] != _digest(self.settings):
-            changed = sorted(k for k in {**saved["settings"], **self.settings}
-                             if json.dumps(saved["settings"].get(k), default=str) != json.dumps(self.settings.get(k), default=str))
+            changed = changed_keys(saved["settings"], json.loads(json.dumps(self.settings, default=str)))
             raise UserError(f"{self.path} was made with other settings (changed: {changed}); remove that folder to "
                             "rebuild it, or set out_dir= to a new folder")
         return bool(saved["done"])
