@@ -23,6 +23,7 @@ config:
     resampler_heads: 2
     resampler_head_dim: 32
     cross_attention: true
+    prediction: v_prediction
   schedule:
     kind: linear
     beta_start: 0.00085
@@ -31,5 +32,5 @@ config:
   frame_size: 64
   codec_factor: 4
   text_len: 8
-step: 200
-params_sha256: 436aa1688de8241759c27f76d4cfe527b01c4ccc1e6393a23a2dfb2511319b08
+step: 800
+params_sha256: d3cfe22f6fde4965576eb186ab9c8f4d1e6a1bf5ab2cb153e9ad68b78518d83c
