@@ -10,7 +10,6 @@ import jax.numpy as jnp
 from a2a_jax.diffusion.sampling import EpsFn, add_noise, velocity
 from a2a_jax.diffusion.schedule import NoiseSchedule
 
-
 PREDICTIONS = ("epsilon", "v_prediction")  # what a network outputs (diffusers' prediction_type names)
 
 

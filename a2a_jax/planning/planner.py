@@ -32,8 +32,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh
 
-from a2a_jax.config import ConfigError
 from a2a_jax.composition import CompositionConfig, ScoreModel, composed_eps_fn, composed_frames, sharded_score_model
+from a2a_jax.config import ConfigError
 from a2a_jax.diffusion.sampling import SamplerConfig, sample
 from a2a_jax.envs.metaworld.experts import expert_action
 from a2a_jax.parallel import check_divisible, device_mesh, device_rows, per_device, shard_batch

@@ -48,7 +48,15 @@ from a2a_jax.diffusion.loss import diffusion_loss
 from a2a_jax.diffusion.sampling import SamplerConfig, sample
 from a2a_jax.diffusion.schedule import NoiseSchedule, ScheduleConfig, schedule_from_config
 from a2a_jax.errors import MissingFileError
-from a2a_jax.models.indomain_unet import IndomainUNet, IndomainUNetConfig, drop_text, eps_fn, init_params, net_fn, param_count
+from a2a_jax.models.indomain_unet import (
+    IndomainUNet,
+    IndomainUNetConfig,
+    drop_text,
+    eps_fn,
+    init_params,
+    net_fn,
+    param_count,
+)
 from a2a_jax.parallel import batch_sharding, check_divisible, device_mesh, replicate
 from a2a_jax.progress import Progress
 from a2a_jax.runs import (
