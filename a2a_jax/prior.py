@@ -219,7 +219,7 @@ class PriorTrainConfig:
     batch_size: int = 64  # clips per step
     optim: OptimConfig = OptimConfig(lr=3e-4)
     text_drop_prob: float = 0.1  # probability of the empty caption per clip (classifier-free guidance)
-    min_snr_gamma: float | None = 5.0  # min-SNR loss weighting gamma (null: plain epsilon MSE)
+    min_snr_gamma: float | None = 5.0  # min-SNR loss weighting gamma (null: plain L2 on the model's target)
     precision: str = "float32"  # compute dtype (float32 | bfloat16)
     seed: int = 0  # seeds init, clips, noise and timesteps
     out_dir: str = "runs/prior"  # run folder: checkpoints, logs

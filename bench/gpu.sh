@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The GPU benchmarks and the GPU prior training, for the `device` tool: carry the wheel sets a stage
-# needs (bench/fetch_gpu_wheels.sh: .whl/jax always; .whl/sim for env, planning, tdmpc, collect;
-# .whl/torch for animatediff, adaptation, planning, fvd; .whl/dmc for dmc) and .gl.
+# needs (bench/fetch_gpu_wheels.sh: .whl/jax always; .whl/sim for env, envparts, dmc, planning, tdmpc,
+# collect; .whl/torch for animatediff, adaptation, planning, fvd; .whl/dmc for dmc; .whl/tensorstore
+# only if the image's tensorstore fails) and .gl; the prior stage also outputs/gpu.
 #   bash bench/gpu.sh                 # every stage
 #   bash bench/gpu.sh env indomain    # chosen stages
 # env's physics sets: PHYSICS_SETS, ';'-separated PhysicsConfig overrides (an empty one: the default).

@@ -223,3 +223,31 @@ def test_velocity_matches_diffusers_get_velocity_and_gives_back_eps():
     np.testing.assert_allclose(np.asarray(v), want, rtol=1e-5, atol=1e-6)
     x_t = add_noise(SCHED, jnp.asarray(x0), jnp.asarray(eps), jnp.asarray(t))
     np.testing.assert_allclose(np.asarray(eps_from_velocity(SCHED, x_t, v, jnp.asarray(t))), eps, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("prediction", ["epsilon", "v_prediction"])
+def test_diffusion_loss_targets_and_min_snr_weights_by_hand(prediction):
+    """A network that outputs 0: the loss is the min-SNR-weighted mean square of the target drawn
+    from the same key (ε, or v = sqrt(ᾱ) ε − sqrt(1 − ᾱ) x0), weights min(SNR, γ)/SNR for ε and
+    min(SNR, γ)/(SNR + 1) for v; without γ the plain mean."""
+    from a2a_jax.diffusion.loss import diffusion_loss
+    from a2a_jax.diffusion.sampling import velocity
+
+    x0 = jax.random.normal(jax.random.key(3), (6, 2, 4, 4, 4))
+    key = jax.random.key(7)
+    k_t, k_noise = jax.random.split(key)  # the loss's own draws
+    t = jax.random.randint(k_t, (6,), 0, SCHED.num_train_timesteps)
+    noise = jax.random.normal(k_noise, x0.shape)
+    target = noise if prediction == "epsilon" else velocity(SCHED, x0, noise, t)
+    per = jnp.mean(target ** 2, axis=(1, 2, 3, 4))
+    a = SCHED.alphas_cumprod[t]
+    snr = a / (1 - a)
+    weight = jnp.minimum(snr, 5.0) / (snr if prediction == "epsilon" else snr + 1)
+    zero = lambda x, t, c: jnp.zeros_like(x)
+    got = diffusion_loss(zero, SCHED, x0, None, key, min_snr_gamma=5.0, prediction=prediction)
+    np.testing.assert_allclose(float(got), float(jnp.mean(per * weight)), rtol=1e-5)
+    plain = diffusion_loss(zero, SCHED, x0, None, key, prediction=prediction)
+    np.testing.assert_allclose(float(plain), float(jnp.mean(per)), rtol=1e-5)
+    assert abs(float(got) - float(plain)) > 1e-3  # the weights matter
+    with pytest.raises(ValueError, match="prediction must be one of"):
+        diffusion_loss(zero, SCHED, x0, None, key, prediction="x0")

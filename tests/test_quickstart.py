@@ -108,6 +108,8 @@ def test_bad_values_are_refused_before_any_work(tmp_path):
         run_miniature(dataclasses.replace(cfg, unseen_tasks=("door-close",), seen_tasks=("reach",)))
     with pytest.raises(UserError, match="methods: unknown"):
         run_miniature(dataclasses.replace(cfg, methods=("ipa", "dreamy")))
+    with pytest.raises(UserError, match=r"actions_per_plan=4 exceeds the 3 frames .* set planning.actions_per_plan<=3"):
+        run_miniature(dataclasses.replace(cfg, planning=dataclasses.replace(cfg.planning, actions_per_plan=4)))
     with pytest.raises(UserError, match="no_prior"):
         run_miniature(cfg)
     assert not (tmp_path / "out").exists()

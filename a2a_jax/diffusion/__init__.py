@@ -1,4 +1,4 @@
-"""Diffusion core: noise schedules, ε-prediction loss, DDIM/DDPM/LCM sampling with classifier-free guidance."""
+"""Diffusion core: noise schedules, ε- or v-prediction loss, DDIM/DDPM/LCM sampling with classifier-free guidance."""
 
 from a2a_jax.diffusion.loss import diffusion_loss
 from a2a_jax.diffusion.sampling import (

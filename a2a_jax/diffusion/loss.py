@@ -2,19 +2,19 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
 
-from a2a_jax.diffusion.sampling import EpsFn, add_noise, velocity
+from a2a_jax.diffusion.sampling import add_noise, velocity
 from a2a_jax.diffusion.schedule import NoiseSchedule
 
 PREDICTIONS = ("epsilon", "v_prediction")  # what a network outputs (diffusers' prediction_type names)
 
 
 def diffusion_loss(
-    net_fn: EpsFn,
+    net_fn: Callable[[jax.Array, jax.Array, Any], jax.Array],
     schedule: NoiseSchedule,
     x0: jax.Array,
     cond: Any,

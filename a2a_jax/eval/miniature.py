@@ -119,6 +119,7 @@ def validate(cfg: MiniatureConfig) -> None:
     """UserError naming the first bad value (before any env or model work)."""
     from a2a_jax.envs.metaworld.tasks import task_names
     from a2a_jax.prompts import prompts_for
+    from a2a_jax.train.indomain import IndomainTrainConfig
 
     bad = [t for t in cfg.tasks if t not in task_names()]
     if bad or not cfg.seen_tasks or len(set(cfg.tasks)) != len(cfg.tasks):
@@ -135,6 +136,10 @@ def validate(cfg: MiniatureConfig) -> None:
            cfg.scores.episodes, cfg.scores.clips) < 1 or not cfg.planning.seeds or not cfg.scores.seeds:
         raise UserError("indomain_steps, idm_epochs, planning.rollouts/max_steps, scores.episodes/clips must be >= 1 "
                         "and planning.seeds / scores.seeds non-empty")
+    frames = load_config(IndomainTrainConfig, cfg.indomain).model.frames
+    if cfg.planning.actions_per_plan > frames:
+        raise UserError(f"planning.actions_per_plan={cfg.planning.actions_per_plan} exceeds the {frames} frames "
+                        f"the in-domain model ({cfg.indomain}) plans; set planning.actions_per_plan<={frames}")
     if cfg.demos.expert_episodes < 1 or cfg.demos.suboptimal_episodes < 1:
         raise UserError("demos.expert_episodes and demos.suboptimal_episodes must be >= 1 (the discrimination "
                         "margin compares both)")
@@ -213,6 +218,7 @@ def collect_demos(cfg: MiniatureConfig, out: pathlib.Path, log) -> pathlib.Path:
 
 
 def indomain_config(cfg: MiniatureConfig, out: pathlib.Path):
+    """The resolved ``IndomainTrainConfig`` of the ``indomain/`` stage."""
     from a2a_jax.train.indomain import IndomainTrainConfig
 
     ind = load_config(IndomainTrainConfig, cfg.indomain)
@@ -244,6 +250,7 @@ def train_indomain(cfg: MiniatureConfig, demos: pathlib.Path, out: pathlib.Path,
 
 
 def idm_config(cfg: MiniatureConfig, demos: pathlib.Path, out: pathlib.Path):
+    """The resolved ``IDMTrainConfig`` of the ``idm/`` stage (trained on the seen tasks of ``demos``)."""
     from a2a_jax.planning.train_idm import IDMTrainConfig
 
     idm = load_config(IDMTrainConfig, cfg.idm)
@@ -485,20 +492,32 @@ def resolve_prior(cfg: MiniatureConfig):
     return path, prior
 
 
-def stage_settings(cfg: MiniatureConfig, prior_path: str, out: pathlib.Path) -> dict[str, dict]:
-    """What each stage folder under ``out`` depends on, by content (the prior's weights by their
-    sha256, the resolved model configs): ``{folder: settings}``; a folder made otherwise is refused."""
+def run_settings(config) -> dict:
+    """A trainer config as a stage depends on it: without where it runs (``out_dir``, ``resume``,
+    ``data.path``: all under the miniature's ``out_dir``), so a moved ``out_dir`` keeps its stages."""
+    d = to_dict(config)
+    for key in ("out_dir", "resume"):
+        d.pop(key, None)
+    d["data"] = {k: v for k, v in d["data"].items() if k != "path"}
+    return d
+
+
+def stage_settings(cfg: MiniatureConfig, prior_path: str, prior, out: pathlib.Path) -> dict[str, dict]:
+    """What each stage folder under ``out`` depends on, by content: ``{folder: settings}``; a folder
+    made otherwise is refused. The in-domain model depends on the prior's codec only, the
+    finetuned prior and the evaluation on its weights (their sha256)."""
     from a2a_jax.prior import prior_digest
 
     demos = {"tasks": cfg.tasks, "render": to_dict(cfg.render), "demos": to_dict(cfg.demos)}
     seen = {**demos, "seen": cfg.seen_tasks}
-    model = {**seen, "prior": prior_digest(prior_path)}
-    indomain = {"config": to_dict(indomain_config(cfg, out)), "clips": cfg.indomain_clips}
-    idm = {"config": to_dict(idm_config(cfg, out / "demos", out))}
+    weights = {**seen, "prior": prior_digest(prior_path)}
+    codec = {"frame_size": prior.config.frame_size, "codec_factor": prior.config.codec_factor}
+    indomain = {"config": run_settings(indomain_config(cfg, out)), "clips": cfg.indomain_clips}
+    idm = {"config": run_settings(idm_config(cfg, out / "demos", out))}
     finetuned = {"steps": cfg.finetune_steps, "batch": cfg.finetune_batch, "clips": cfg.indomain_clips}
-    return {"demos": demos, "indomain": {**model, **indomain}, "idm": {**seen, **idm},
-            "prior_finetuned": {**model, **finetuned},
-            "eval": {**model, "planning": to_dict(cfg.planning), "scores": to_dict(cfg.scores), "indomain": indomain,
+    return {"demos": demos, "indomain": {**seen, "codec": codec, **indomain}, "idm": {**seen, **idm},
+            "prior_finetuned": {**weights, **finetuned},
+            "eval": {**weights, "planning": to_dict(cfg.planning), "scores": to_dict(cfg.scores), "indomain": indomain,
                      "idm": idm, "finetune": finetuned}}
 
 
@@ -512,7 +531,7 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     prior_path, prior = resolve_prior(cfg)
     reused: list[str] = []
     say = lambda m: log(f"[quickstart] {m}")
-    settings = stage_settings(cfg, prior_path, out)
+    settings = stage_settings(cfg, prior_path, prior, out)
     demos = out / "demos"
     run_stage(Stage(demos, settings["demos"]), "demos", lambda: collect_demos(cfg, out, say), say, reused)
     run_stage(Stage(out / "indomain", settings["indomain"]),

@@ -2,14 +2,14 @@
 "Visual Planning on MetaWorld", suboptimal data, AnimateLCM, step counts).
 
 For each method and task, ``len(seeds) x rollouts`` envs run the closed loop of
-:mod:`a2a_jax.planning.planner` together (one batched plan per agent step; the official env repeats
+:mod:`a2a_jax.planning.planner` together (one batched plan per ``actions_per_plan`` agent steps, official 1; the official env repeats
 each action twice, ``action_repeat=2``, for at most ``max_steps=200`` agent steps; step counts are
 env steps, agent steps x 2, the unit of the paper's step-count table, whose entries exceed 200). Env inits depend on
 (seed, task) only, so every method faces the same initial states. Writes under ``out_dir``:
 ``results.jsonl`` (one row per rollout; rows of earlier runs in the same folder, and of the
 ``merge`` files, are kept, so separate runs make one table), ``table.{json,csv,md,png}``
 (:mod:`a2a_jax.eval.plan_tables`) and ``gifs/<method>/<task>.gif`` (achieved frame, then the
-plan drawn at that step, for the first ``gif_envs`` rollouts).
+plan in use at that step, for the first ``gif_envs`` rollouts).
 
 Every checkpoint a method needs (inverse dynamics run, in-domain run, large-model folder) is
 checked before any environment is built; a missing one stops the run naming all of them.
@@ -139,6 +139,9 @@ def validate(cfg: EvalPlanConfig) -> None:
                           f"do not split over devices={cfg.devices} ({n_devices}); use a multiple of {n_devices} envs")
     if cfg.codec not in CODECS:
         raise ConfigError(f"codec must be one of {CODECS}, got {cfg.codec!r}")
+    if any(m.mode == "oracle" for m in cfg.methods) and cfg.actions_per_plan > cfg.oracle_horizon:
+        raise ConfigError(f"actions_per_plan={cfg.actions_per_plan} exceeds the oracle's planned frames "
+                          f"(oracle_horizon={cfg.oracle_horizon}); set oracle_horizon>={cfg.actions_per_plan}")
     missing = [] if has_checkpoint(cfg.idm) else [f"inverse dynamics run {cfg.idm!r} (train one: a2a train-idm)"]
     for m in cfg.methods:
         try:

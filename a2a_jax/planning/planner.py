@@ -1,10 +1,11 @@
 """UniPi-style closed-loop visual planning (paper §3.2.1), batched over environments.
 
-At every env step, for all B envs at once: render the current frame, encode it, sample a video
-plan with the composed score (any adaptation mode, :mod:`a2a_jax.composition`) through DDIM
-(official: 25 steps, 8 planned frames; AnimateLCM: the LCM sampler), decode, let the inverse dynamics model turn (current
-frame, first planned frame) into the action, execute it, repeat until every env has succeeded
-or ``max_steps`` (the official loop, one env at a time, stops each rollout at its success; here
+For all B envs at once: render the current frame, encode it, sample a video plan with the
+composed score (any adaptation mode, :mod:`a2a_jax.composition`) through DDIM (official: 25
+steps, 8 planned frames; AnimateLCM: the LCM sampler), decode, let the inverse dynamics model
+turn (current frame, planned frame 1), then consecutive planned frames, into the actions of the
+next ``actions_per_plan`` agent steps (official ``plan_count``: 1), execute them, replan; until
+every env has succeeded or ``max_steps`` (the official loop, one env at a time, stops each rollout at its success; here
 a finished env keeps stepping with the batch and its first success is what counts).
 
 Devices: the B envs are split over the devices of ``mesh`` (:mod:`a2a_jax.parallel`; default
@@ -15,7 +16,7 @@ replica per device (:func:`sharded_plan_model`), each fed its device's envs over
 Planners share one signature, ``plan(state, frames uint8 (B, H, W, 3), key) -> uint8
 (B, P, H, W, 3)``:
 
-* :class:`VideoPlanner`: the diffusion planner (one batched sampler call per env step; jitted
+* :class:`VideoPlanner`: the diffusion planner (one batched sampler call per plan; jitted
   whole when both models are JAX, otherwise the DDIM loop runs in Python around the torch model);
 * :class:`OraclePlanner`: the task's scripted expert stepped from a copy of the state and
   rendered: the plan a perfect video model would draw. With it the loop measures only the
@@ -200,8 +201,8 @@ def closed_loop(env, planner, idm_fn: Callable, state, key: jax.Array, *, max_st
     frames = env.render(jax.device_get(state), render)
     achieved, planned = [frames[:record]], []
     if not 1 <= actions_per_plan <= planner.plan_frames:
-        raise ConfigError(f"actions_per_plan must be in [1, {planner.plan_frames}] (the planned frames), "
-                         f"got {actions_per_plan}")
+        raise ConfigError(f"actions_per_plan must be in [1, {planner.plan_frames}] (the frames a plan holds), "
+                         f"got {actions_per_plan}; set actions_per_plan<={planner.plan_frames}")
     t = 0
     while t < max_steps and (first < 0).any():
         plan = planner.plan(state, frames, jax.random.fold_in(key, t))

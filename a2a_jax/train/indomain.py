@@ -9,9 +9,9 @@ AVDC, ``data.clips`` of them, frames -> latents by ``data.codec``: ``standin`` (
 cache of moving blobs (``synthetic_clips``), so ``a2a train-indomain config=indomain_tiny`` runs
 on CPU.
 
-Training (paper table + official AVDC trainer): ε-prediction L2 with min-SNR-5 weights
-(``min_snr_gamma``; null for plain L2), AdamW (betas 0.9/0.99, no weight decay = AVDC's Adam),
-gradient clipping at 1.0, text dropped (× 0) with probability 0.1 for classifier-free guidance,
+Training (paper table + official AVDC trainer): ε-prediction L2 (``model.prediction``: official
+ε; ``v_prediction`` trains v) with min-SNR-5 weights (``min_snr_gamma``; null for plain L2),
+AdamW (betas 0.9/0.99, no weight decay = AVDC's Adam), gradient clipping at 1.0, text dropped (× 0) with probability 0.1 for classifier-free guidance,
 EMA of the parameters (decay 0.99) updated every 10 steps, after ema_pytorch's warm-up (a copy for
 the first 100 steps, then a decay ramping up to 0.99). ``precision=bfloat16`` computes in
 bf16 with float32 parameters, norms, softmax and loss.
