@@ -32,3 +32,16 @@ def kill_collect(monkeypatch):
         monkeypatch.setattr("a2a_jax.data.collect.write_npz", write_npz)
 
     return arm
+
+
+@pytest.fixture(autouse=True, scope="module")
+def release_compiled_programs():
+    """After each test module, drop JAX's in-memory compiled programs (a later module recompiles or
+    reads the on-disk compile cache): the whole suite in one process otherwise held ~20 GB at its peak."""
+    yield
+    import gc
+
+    import jax
+
+    jax.clear_caches()
+    gc.collect()
