@@ -12,7 +12,7 @@ import pytest
 
 from a2a_jax.config import load_config
 from a2a_jax.eval.plan_tables import aggregate, markdown, merge_rows, write_tables
-from a2a_jax.planning.idm import ConvEncoderConfig, IDMConfig, InverseDynamics, ViTConfig, ViTEncoder
+from a2a_jax.planning.idm import ConvEncoderConfig, IDMConfig, InverseDynamics, ViTConfig, ViTEncoder, init_idm
 from a2a_jax.planning.train_idm import IDMTrainConfig, Transitions, train_idm, transition_index
 
 TINY_IDM = IDMConfig(conv=ConvEncoderConfig(32, (8, 16, 16), 32), hidden=(32,))
@@ -132,6 +132,38 @@ def test_idm_loss_falls_and_resume_equals_uninterrupted_run(tmp_path):
         train_idm(cfg, data)
 
 
+def test_idm_pairs_with_gaps_target_the_mean_action_and_stay_inside_the_episode():
+    from a2a_jax.planning.train_idm import pair_gaps
+
+    frames = np.arange(2 * 6).reshape(2, 6, 1, 1, 1).astype(np.uint8)  # frame value = 6 e + t
+    actions = np.arange(2 * 5 * 4, dtype=np.float32).reshape(2, 5, 4)
+    data = Transitions(frames, actions, transition_index(np.array([5, 3]), 5))  # episode 1 ends after 3 steps
+    rows = np.array([0, 1, 5, 6])  # (0, 0), (0, 1), (1, 0), (1, 1)
+    x0, x1, target = data.batch(rows, np.array([3, 1, 2, 4]))
+    assert x0.ravel().tolist() == [0, 1, 6, 7] and x1.ravel().tolist() == [3, 2, 8, 9]  # (1, 1) + 4 cut to step 3
+    np.testing.assert_allclose(target[0], actions[0, 0:3].mean(0))
+    np.testing.assert_allclose(target[2], actions[1, 0:2].mean(0))
+    np.testing.assert_allclose(target[3], actions[1, 1:3].mean(0))
+    np.testing.assert_array_equal(data.batch(rows)[2], actions[[0, 0, 1, 1], [0, 1, 0, 1]])
+    gaps = pair_gaps(7, 1000, 4, seed=0)
+    assert set(gaps.tolist()) == {1, 2, 3, 4} and np.array_equal(gaps, pair_gaps(7, 1000, 4, seed=0))
+    assert pair_gaps(7, 10, 1, seed=0) is None
+
+
+def test_early_fusion_idm_sees_the_pair_as_channels_and_learns(tmp_path):
+    early = dataclasses.replace(TINY_IDM, fusion="early")
+    params = init_idm(InverseDynamics(early), jax.random.key(0), (32, 32))
+    assert params["encoder"]["conv_0"]["kernel"].shape == (3, 3, 9, 8)  # frame, next frame, difference
+    assert params["head"]["hidden_0"]["kernel"].shape == (32, 32)  # one embedding, not two
+    data = _square_transitions()
+    run = train_idm(IDMTrainConfig(model=early, epochs=12, batch_size=16, lr=3e-3, log_every=1000,
+                                   out_dir=str(tmp_path / "early")), data)
+    first, last = np.mean(run.losses[:4]), np.mean(run.losses[-4:])
+    assert last < 0.6 * first, (first, last)
+    with pytest.raises(ValueError, match="'early' with encoder 'conv' only"):
+        IDMConfig(encoder="vc1", fusion="early")
+
+
 def test_idm_nan_loss_stops_naming_the_step(tmp_path):
     data = _square_transitions(n_eps=2)
     bad = Transitions(data.inputs, np.full_like(data.actions, np.nan), data.index)
@@ -236,6 +268,35 @@ def test_video_planner_conditions_each_env_on_its_own_frame():
         planner.plan(None, frames[:, :32, :32], key)
     with pytest.raises(ValueError, match="guidance"):
         VideoPlanner(comp, small, large, codec, SamplerConfig(num_steps=3), ["reach"] * 2)
+
+
+def test_video_planner_for_other_tasks_keeps_its_compiled_sampler():
+    """A planner re-aimed at other tasks plans what a fresh planner for them plans, without a new compile."""
+    from a2a_jax.composition import CompositionConfig
+    from a2a_jax.diffusion.sampling import SamplerConfig
+    from a2a_jax.planning.codec import standin_codec
+    from a2a_jax.planning.planner import PlanModel, VideoPlanner
+
+    base = _tiny_indomain_plan_model(0)
+    per_task = {"reach": 0.0, "push": 1.0}  # a task-dependent text embedding
+    def pair_fn(x, t, cond):  # ε(·|text) moves with the task's embedding
+        return 0.1 * x + cond["text"].mean((1, 2))[:, None, None, None, None], 0.1 * x
+
+    score = dataclasses.replace(base.score, pair_fn=pair_fn)
+    small = PlanModel(score, lambda latent, tasks: {
+        "frame": latent, "text": jnp.stack([jnp.full((4, 32), per_task[t]) for t in tasks])})
+    sampler, comp = SamplerConfig(num_steps=2, guidance=None), CompositionConfig("indomain")
+    frames = np.random.default_rng(0).integers(0, 256, (2, 64, 64, 3), dtype=np.uint8)
+    reach = VideoPlanner(comp, small, None, standin_codec(), sampler, ["reach"] * 2)
+    reach.plan(None, frames, jax.random.key(1))
+    push = reach.for_tasks(["push"] * 2)
+    got = push.plan(None, frames, jax.random.key(1))
+    fresh = VideoPlanner(comp, small, None, standin_codec(), sampler, ["push"] * 2).plan(None, frames, jax.random.key(1))
+    np.testing.assert_array_equal(got, fresh)
+    assert push._sample is reach._sample and reach._sample._cache_size() == 1  # both tasks' plans: one compile
+    latent, x_T = standin_codec().encode(jnp.asarray(frames)[:, None])[:, 0], jax.random.normal(jax.random.key(2), (2, 3, 8, 8, 4))
+    samples = [p._sample(x_T, p.cond(latent, p.tasks), jax.random.key(3)) for p in (reach, push)]
+    assert float(jnp.abs(samples[0] - samples[1]).mean()) > 0.1  # the task reaches the sample
 
 
 def test_standin_codec_round_trip_is_the_block_mean():

@@ -79,7 +79,7 @@ def test_rerun_reuses_every_stage_and_says_so(first_run, capsys):
     again = run_miniature(cfg)
     assert again["reused"] == ["demos", "in-domain model", "inverse dynamics model", "finetuned prior", "evaluation"]
     out = capsys.readouterr().out
-    assert "reusing in-domain model" in out and "reusing 6 finished planning cells" in out
+    assert "reusing in-domain model" in out and "keeping 6 finished (method, task) cells" in out
     assert again["markdown"] == result["markdown"]
 
 

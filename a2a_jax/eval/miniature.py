@@ -99,9 +99,9 @@ class MiniatureConfig:
     demos: DemoConfig = DemoConfig()
     prior: str = ""  # a prior folder (a2a train-prior); "" = the one shipped in the package
     indomain: str = "indomain_miniature"  # config name or path of the in-domain model (the prior's frames, latents)
-    indomain_steps: int = setting(1500, min=1)  # in-domain model training steps (batch: its config's)
+    indomain_steps: int = setting(1000, min=1)  # in-domain model training steps (batch: its config's)
     indomain_clips: int = setting(256, min=1)  # clips in its latent cache (and the finetuning set)
-    idm: str = "idm_tiny"  # config name or path of the inverse dynamics model
+    idm: str = "idm_miniature"  # config name or path of the inverse dynamics model
     idm_epochs: int = setting(40, min=1)  # inverse dynamics epochs
     finetune_steps: int = setting(100, min=1)  # direct finetuning steps of the prior
     finetune_batch: int = setting(4, min=1)  # its clips per step
@@ -291,35 +291,22 @@ def plan_config(cfg: MiniatureConfig, methods: Sequence[PlanMethod], out: pathli
     p = cfg.planning
     return EvalPlanConfig(methods=tuple(methods), tasks=cfg.tasks, seeds=p.seeds, rollouts=p.rollouts,
                           max_steps=p.max_steps, action_repeat=p.action_repeat, actions_per_plan=p.actions_per_plan,
-                          idm=str(out / "idm"), codec="prior",
+                          idm=str(out / "idm"), codec="prior", resume=True,
                           sampler=SamplerConfig(num_steps=p.ddim_steps, guidance=None), render=cfg.render,
                           out_dir=str(out / "eval" / "plan"))
 
 
 def plan_cells(cfg: MiniatureConfig, prior: str, out: pathlib.Path, log) -> dict:
-    """Closed-loop planning, one (method, task) cell at a time; cells whose rollouts are all in
-    ``plan/results.jsonl`` are kept. Returns the merged table."""
+    """Closed-loop planning of every (method, task) cell (``a2a eval-plan`` with ``resume``: cells
+    whose rollouts are all in ``plan/results.jsonl`` are kept), a PNG strip of each GIF. Returns the table."""
     from a2a_jax.eval.plan import evaluate
-    from a2a_jax.eval.plan_tables import aggregate, read_rows, write_tables
 
-    methods = plan_methods(cfg, prior, out)
-    full = plan_config(cfg, methods, out)
-    n = len(full.seeds) * full.rollouts
-    kept = 0
-    for method in methods:
+    plan = out / "eval" / "plan"
+    # eval-plan logs the table at its end: run_miniature prints it with the others
+    table = evaluate(plan_config(cfg, plan_methods(cfg, prior, out), out), log=lambda m: None if "\n" in m else log(m))
+    for method in cfg.methods:
         for task in cfg.tasks:
-            rows = read_rows(out / "eval" / "plan" / "results.jsonl")
-            if sum(r["method"] == method.name and r["task"] == task for r in rows) >= n:
-                kept += 1
-                continue
-            # eval-plan logs its one-cell table after each cell: only the merged one is shown
-            evaluate(dataclasses.replace(full, methods=(method,), tasks=(task,)),
-                     log=lambda m: None if "\n" in m else log(m))
-            strip_png(out / "eval" / "plan" / "gifs" / method.name / f"{task}.gif")
-    if kept:
-        log(f"reusing {kept} finished planning cells of {out / 'eval' / 'plan' / 'results.jsonl'}")
-    table = aggregate(read_rows(out / "eval" / "plan" / "results.jsonl"))
-    write_tables(table, out / "eval" / "plan", log)
+            strip_png(plan / "gifs" / METHODS[method] / f"{task}.gif")
     return table
 
 

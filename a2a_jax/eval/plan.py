@@ -7,7 +7,9 @@ each action twice, ``action_repeat=2``, for at most ``max_steps=200`` agent step
 env steps, agent steps x 2, the unit of the paper's step-count table, whose entries exceed 200). Env inits depend on
 (seed, task) only, so every method faces the same initial states. Writes under ``out_dir``:
 ``results.jsonl`` (one row per rollout; rows of earlier runs in the same folder, and of the
-``merge`` files, are kept, so separate runs make one table), ``table.{json,csv,md,png}``
+``merge`` files, are kept, so separate runs make one table; with ``resume=true`` a (method, task) cell
+whose rollouts are all in ``results.jsonl`` is not run again, so a killed run picks up at its
+next cell), ``table.{json,csv,md,png}``
 (:mod:`a2a_jax.eval.plan_tables`) and ``gifs/<method>/<task>.gif`` (achieved frame, then the
 plan in use at that step, for the first ``gif_envs`` rollouts).
 
@@ -109,6 +111,7 @@ class EvalPlanConfig:
     gif_envs: int = setting(1, min=0)  # rollouts per (method, task) drawn into the GIF
     out_dir: str = "outputs/eval_plan"  # results.jsonl, tables, plot and GIFs
     merge: tuple[str, ...] = ()  # other results.jsonl files to fold into the table
+    resume: bool = False  # keep the (method, task) cells already complete in out_dir/results.jsonl (same settings!)
     devices: int = setting(1, min=0)  # envs split over this many devices (0: all), one torch replica each
 
 
@@ -234,10 +237,15 @@ def prior_plan_model(prior) -> PlanModel:
                                                                           latent))
 
 
-def build_planner(cfg: EvalPlanConfig, method: PlanMethod, env, task: str, n_envs: int, models: dict, mesh, step_fn):
+def build_planner(cfg: EvalPlanConfig, method: PlanMethod, env, task: str, n_envs: int, models: dict, mesh, step_fn,
+                  reuse: VideoPlanner | None = None):
+    """The method's planner for ``n_envs`` envs of ``task``; ``reuse``: the method's VideoPlanner of
+    another task, whose compiled sampler is kept (tasks only change the conditioning)."""
     comp = method.composition()
     if comp is None:
         return OraclePlanner(env, task, cfg.render, cfg.oracle_horizon, step_fn)
+    if reuse is not None:
+        return reuse.for_tasks([task] * n_envs)
     return VideoPlanner(comp, models.get("small"), models.get("large"), models["codec"], cfg.sampler, [task] * n_envs,
                         mesh)
 
@@ -312,21 +320,30 @@ def evaluate(cfg: EvalPlanConfig, log: Callable[[str], None] = print) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     idm_model, idm_params, _ = load_idm(cfg.idm)
     idm_fn = idm_action_fn(idm_model, idm_params)
-    rows = merge_rows(*[read_rows(p) for p in cfg.merge], read_rows(out / "results.jsonl"))
+    own = read_rows(out / "results.jsonl")
+    rows = merge_rows(*[read_rows(p) for p in cfg.merge], own)
     n = len(cfg.seeds) * cfg.rollouts
+    done = {(m.name, t) for m in cfg.methods for t in cfg.tasks
+            if cfg.resume and sum(r["method"] == m.name and r["task"] == t for r in own) >= n}
+    if done:
+        log(f"[eval-plan] resume: keeping {len(done)} finished (method, task) cells of {out / 'results.jsonl'}")
     mesh = device_mesh(cfg.devices)
-    progress = Progress("eval-plan", len(cfg.methods) * len(cfg.tasks), unit="tasks", emit=log)
+    progress = Progress("eval-plan", len(cfg.methods) * len(cfg.tasks), start=len(done), unit="tasks", emit=log)
     for method in cfg.methods:
-        models = load_method(cfg, method, mesh)
-        for task in cfg.tasks:
-            progress.phase(f"planning {method.name} on {task} (its first plan compiles)")
+        todo = [t for t in cfg.tasks if (method.name, t) not in done]
+        if not todo:
+            continue
+        models, video = load_method(cfg, method, mesh), None
+        for task in todo:
+            progress.phase(f"planning {method.name} on {task}" + ("" if video else " (its first plan compiles)"))
             t0 = time.perf_counter()
             env = make_env(MetaWorldConfig(task=task, physics=cfg.physics))
             if cfg.max_steps * cfg.action_repeat > env.max_path_length:
                 raise ConfigError(f"max_steps {cfg.max_steps} x action_repeat {cfg.action_repeat} exceeds {task}'s max "
                                   f"path length {env.max_path_length}")
             step = action_repeat(env, cfg.action_repeat).step
-            planner = build_planner(cfg, method, env, task, n, models, mesh, step)
+            planner = build_planner(cfg, method, env, task, n, models, mesh, step, reuse=video)
+            video = planner if isinstance(planner, VideoPlanner) else None
             state = reset_seeds(env, task, cfg.seeds, cfg.rollouts)
             key = jax.random.fold_in(jax.random.PRNGKey(cfg.sample_seed), zlib.crc32(task.encode()) & 0x7FFFFFFF)
             res = closed_loop(env, planner, idm_fn, state, key, max_steps=cfg.max_steps, render=cfg.render,

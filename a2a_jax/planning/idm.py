@@ -1,7 +1,11 @@
 """Inverse dynamics: ``a_t = f(embed(frame_t), embed(frame_t+1))`` (paper appendix; UniPi).
 
 Both frames go through the same frame encoder, the two embeddings are concatenated
-(paper: 2 x 768 = 1,536) and an MLP head maps them to the 4-dim MetaWorld action.
+(paper: 2 x 768 = 1,536) and an MLP head maps them to the 4-dim MetaWorld action
+(``fusion: late``, the official design). With the conv encoder, ``fusion: early`` instead
+stacks the pair as channels (frame, next frame, their difference: 9 channels) before the first
+conv, so a displacement of a pixel or two reaches the convs directly rather than through two
+separate embeddings; the head then maps that one embedding.
 
 Frame encoders (``IDMConfig.encoder``):
 
@@ -33,6 +37,7 @@ from a2a_jax.errors import MissingFileError
 from a2a_jax.models.indomain_unet import attend
 
 ENCODERS = ("conv", "vc1")
+FUSIONS = ("late", "early")
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
@@ -60,6 +65,7 @@ class ViTConfig:
 @dataclasses.dataclass(frozen=True)
 class IDMConfig:
     encoder: str = setting("conv", choices=ENCODERS)  # "conv" (trained jointly) | "vc1" (frozen, from vc1_path)
+    fusion: str = setting("late", choices=FUSIONS)  # "late": embed each frame, concat (official) | "early": conv only, pair as channels
     conv: ConvEncoderConfig = ConvEncoderConfig()
     vit: ViTConfig = ViTConfig()
     vc1_path: str = ""  # local folder with VC-1's checkpoint (ports.vc1.CHECKPOINT_FILE)
@@ -69,6 +75,9 @@ class IDMConfig:
     def __post_init__(self):
         if self.encoder not in ENCODERS:
             raise ValueError(f"IDM encoder must be one of {ENCODERS}, got {self.encoder!r}")
+        if self.fusion not in FUSIONS or (self.fusion == "early" and self.encoder != "conv"):
+            raise ValueError(f"IDM fusion must be one of {FUSIONS} ('early' with encoder 'conv' only), got "
+                             f"fusion={self.fusion!r} with encoder={self.encoder!r}")
 
     @property
     def embed_dim(self) -> int:
@@ -90,14 +99,18 @@ def resize_frames(frames: jax.Array, size: int) -> jax.Array:
 
 
 class ConvEncoder(nn.Module):
-    """uint8 (B, H, W, 3) -> (B, embed_dim): strided convs (SiLU), flatten, linear."""
+    """uint8 (B, H, W, 3) -> (B, embed_dim): strided convs (SiLU), flatten, linear. Given
+    ``next_frames`` too (early fusion), the input is the pair and its difference, (B, H, W, 9)."""
 
     config: ConvEncoderConfig
 
     @nn.compact
-    def __call__(self, frames):
+    def __call__(self, frames, next_frames=None):
         c = self.config
         x = resize_frames(frames, c.image_size) * 2.0 - 1.0
+        if next_frames is not None:
+            x1 = resize_frames(next_frames, c.image_size) * 2.0 - 1.0
+            x = jnp.concatenate([x, x1, x1 - x], axis=-1)
         for i, ch in enumerate(c.channels):
             x = nn.silu(nn.Conv(ch, (3, 3), strides=2, padding=1, name=f"conv_{i}")(x))
         return nn.Dense(c.embed_dim, name="proj")(x.reshape(x.shape[0], -1))
@@ -144,7 +157,7 @@ def make_encoder(cfg: IDMConfig) -> nn.Module:
 
 
 class IDMHead(nn.Module):
-    """(B, 2·embed_dim) -> (B, action_dim): Dense + ReLU per hidden width, then linear."""
+    """(B, 2·embed_dim) (late fusion) or (B, embed_dim) (early) -> (B, action_dim): Dense + ReLU per hidden width, then linear."""
 
     hidden: tuple[int, ...]
     action_dim: int
@@ -160,7 +173,7 @@ class InverseDynamics(nn.Module):
     """``(frame, next_frame)`` uint8 (B, H, W, 3) each -> action (B, action_dim).
 
     Params: ``{"encoder": ..., "head": ...}``; :meth:`head_only` applies the head to
-    precomputed embeddings (B, 2·embed_dim), for frozen encoders."""
+    precomputed embeddings (B, 2·embed_dim), for frozen encoders (late fusion)."""
 
     config: IDMConfig
 
@@ -174,6 +187,8 @@ class InverseDynamics(nn.Module):
     def __call__(self, frame, next_frame):
         if frame.shape != next_frame.shape or frame.ndim != 4 or frame.shape[-1] != 3:
             raise ValueError(f"frame and next_frame must both be (B, H, W, 3), got {frame.shape} and {next_frame.shape}")
+        if self.config.fusion == "early":
+            return self.head(self.encoder(frame, next_frame))
         e = self.encoder(jnp.concatenate([frame, next_frame]))
         e0, e1 = jnp.split(e, 2)
         return self.head(jnp.concatenate([e0, e1], axis=-1))

@@ -25,6 +25,7 @@ Planners share one signature, ``plan(state, frames uint8 (B, H, W, 3), key) -> u
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from typing import Any, Callable, Sequence
 
@@ -126,6 +127,13 @@ class VideoPlanner(ComposedVideoModel):
         self.tasks = tuple(tasks)
         check_divisible(len(self.tasks), self.mesh, "envs")
         self._sample = self.compiled(self.sample)
+
+    def for_tasks(self, tasks: Sequence[str]) -> "VideoPlanner":
+        """This planner for the envs of ``tasks``, sharing its compiled sampler (the tasks enter as conditioning)."""
+        other = copy.copy(self)
+        other.tasks = tuple(tasks)
+        check_divisible(len(other.tasks), other.mesh, "envs")
+        return other
 
     @property
     def plan_frames(self) -> int:

@@ -1,7 +1,9 @@
 """Training the inverse dynamics model: ``a2a train-idm [config=NAME] [key=value ...]``.
 
 Data: the (frame_t, frame_t+1, action_t) transitions of a demonstration dataset
-(:mod:`a2a_jax.data`; paper: the expert + suboptimal mixture, ``configs/collect_idm.yaml``).
+(:mod:`a2a_jax.data`; paper: the expert + suboptimal mixture, ``configs/collect_idm.yaml``);
+``data.max_gap`` > 1 pairs frame_t with frame_t+g (g uniform in [1, max_gap], each step's gaps
+drawn from (seed, step)) and targets the mean action over those g steps.
 Paper table: AdamW, lr 3e-5, 20 epochs, MSE on the 4-dim action. Epoch ``e`` visits the
 transitions in the order ``default_rng((seed, e)).permutation(N)`` (last partial batch dropped),
 so step ``s``'s batch depends on ``s`` alone and a resumed run equals an uninterrupted one.
@@ -52,6 +54,9 @@ class IDMDataConfig:
     path: str = "outputs/demos/idm"  # a collected dataset folder (a2a collect)
     tasks: tuple[str, ...] | None = None  # tasks read; None: every task in it
     policies: tuple[str, ...] | None = None  # None: every policy (expert + suboptimal)
+    # pairs (t, t + g), g drawn uniformly from [1, max_gap] (cut at the episode's end), target the mean
+    # action over those g steps: an IDM for plans whose frames lie several steps apart. 1: consecutive (paper)
+    max_gap: int = setting(1, min=1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,9 +96,16 @@ class Transitions:
     actions: np.ndarray
     index: np.ndarray
 
-    def batch(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def batch(self, rows: np.ndarray, gaps: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(inputs at t, inputs at t + g, mean action over [t, t + g))`` of ``rows``; ``gaps`` g (len(rows),),
+        cut at each episode's end (None: 1)."""
         e, t = self.index[rows, 0], self.index[rows, 1]
-        return self.inputs[e, t], self.inputs[e, t + 1], self.actions[e, t]
+        if gaps is None:
+            return self.inputs[e, t], self.inputs[e, t + 1], self.actions[e, t]
+        length = np.bincount(self.index[:, 0], minlength=len(self.inputs))
+        g = np.minimum(gaps, length[e] - t)
+        summed = np.concatenate([np.zeros_like(self.actions[:, :1]), np.cumsum(self.actions, axis=1)], axis=1)
+        return self.inputs[e, t], self.inputs[e, t + g], (summed[e, t + g] - summed[e, t]) / g[:, None]
 
 
 def transition_index(length: np.ndarray, steps: int) -> np.ndarray:
@@ -133,6 +145,13 @@ def batch_rows(step: int, n: int, batch_size: int, seed: int) -> np.ndarray:
     per_epoch = n // batch_size
     epoch, i = divmod(step, per_epoch)
     return np.random.default_rng((seed, epoch)).permutation(n)[i * batch_size:(i + 1) * batch_size]
+
+
+def pair_gaps(step: int, batch_size: int, max_gap: int, seed: int) -> np.ndarray | None:
+    """The frame gaps of (0-based) step ``step``'s pairs, uniform in [1, max_gap]; None when max_gap is 1."""
+    if max_gap == 1:
+        return None
+    return np.random.default_rng((seed, step, 1)).integers(1, max_gap + 1, batch_size)
 
 
 def _loss(model: InverseDynamics, params, frozen, x0, x1, action):
@@ -196,7 +215,8 @@ def _train_idm(cfg: IDMTrainConfig, data: Transitions | None, run_dir: pathlib.P
 
     try:
         for step in range(start + 1, total + 1):
-            x0, x1, action = data.batch(batch_rows(step - 1, n, cfg.batch_size, cfg.seed))
+            x0, x1, action = data.batch(batch_rows(step - 1, n, cfg.batch_size, cfg.seed),
+                                        pair_gaps(step - 1, cfg.batch_size, cfg.data.max_gap, cfg.seed))
             state, metrics = train_step(state, x0, x1, action, model=model, tx=tx)
             loss = float(metrics["loss"])
             stop_if_nonfinite({"loss": loss}, step, lambda: latest_saved(mgr), run_dir / "checkpoints", what="IDM loss")
