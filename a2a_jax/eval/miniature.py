@@ -10,8 +10,9 @@ Stages, each under ``out_dir`` and reused when it is complete (the run says what
    random, as the paper's suboptimal agent). Only the seen tasks' demos adapt anything; the
    unseen tasks' demos are the ground truth of the video metrics.
 2. ``indomain/``: the in-domain model (``a2a train-indomain``) on codec latents of the seen
-   tasks' successful episodes; ``idm/``: the inverse dynamics model (``a2a train-idm``) on every
-   transition of the seen tasks' expert and suboptimal episodes.
+   tasks' successful episodes; ``idm/``: the inverse dynamics model (``a2a train-idm``, config
+   ``idm_miniature``: early fusion, frame pairs up to 8 steps apart, as the plans' frames are) on
+   the seen tasks' expert and suboptimal episodes.
 3. ``prior_finetuned/``: the prior trained on further on the same in-domain clips (its own
    prompts), the paper's "direct finetuning".
 4. ``plan/``: closed-loop planning success per method (``a2a eval-plan``: in-domain only,
