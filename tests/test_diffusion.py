@@ -208,7 +208,6 @@ def test_lcm_sampler_equals_diffusers_lcm_scheduler_step_with_the_same_noise():
         lcm_timesteps(1000, 51)
 
 
-
 def test_velocity_matches_diffusers_get_velocity_and_gives_back_eps():
     torch = pytest.importorskip("torch")
     diffusers = pytest.importorskip("diffusers")

@@ -36,8 +36,9 @@ def diffusion_loss(
     k_t, k_noise = jax.random.split(key)
     t = jax.random.randint(k_t, (x0.shape[0],), 0, schedule.num_train_timesteps)
     noise = jax.random.normal(k_noise, x0.shape, jnp.float32)
-    x_t = add_noise(schedule, x0.astype(jnp.float32), noise, t)
-    target = noise if prediction == "epsilon" else velocity(schedule, x0.astype(jnp.float32), noise, t)
+    x0 = x0.astype(jnp.float32)
+    x_t = add_noise(schedule, x0, noise, t)
+    target = noise if prediction == "epsilon" else velocity(schedule, x0, noise, t)
     out = net_fn(x_t, t, cond).astype(jnp.float32)
     per_sample = jnp.mean((out - target) ** 2, axis=tuple(range(1, x0.ndim)))
     if min_snr_gamma is not None:

@@ -318,8 +318,6 @@ def evaluate(cfg: EvalPlanConfig, log: Callable[[str], None] = print) -> dict:
 
     out = pathlib.Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    idm_model, idm_params, _ = load_idm(cfg.idm)
-    idm_fn = idm_action_fn(idm_model, idm_params)
     own = read_rows(out / "results.jsonl")
     rows = merge_rows(*[read_rows(p) for p in cfg.merge], own)
     n = len(cfg.seeds) * cfg.rollouts
@@ -327,6 +325,9 @@ def evaluate(cfg: EvalPlanConfig, log: Callable[[str], None] = print) -> dict:
             if cfg.resume and sum(r["method"] == m.name and r["task"] == t for r in own) >= n}
     if done:
         log(f"[eval-plan] resume: keeping {len(done)} finished (method, task) cells of {out / 'results.jsonl'}")
+    if len(done) < len(cfg.methods) * len(cfg.tasks):  # a cell to run: it needs the IDM
+        idm_model, idm_params, _ = load_idm(cfg.idm)
+        idm_fn = idm_action_fn(idm_model, idm_params)
     mesh = device_mesh(cfg.devices)
     progress = Progress("eval-plan", len(cfg.methods) * len(cfg.tasks), start=len(done), unit="tasks", emit=log)
     for method in cfg.methods:

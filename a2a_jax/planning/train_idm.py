@@ -102,10 +102,19 @@ class Transitions:
         e, t = self.index[rows, 0], self.index[rows, 1]
         if gaps is None:
             return self.inputs[e, t], self.inputs[e, t + 1], self.actions[e, t]
-        length = np.bincount(self.index[:, 0], minlength=len(self.inputs))
-        g = np.minimum(gaps, length[e] - t)
-        summed = np.concatenate([np.zeros_like(self.actions[:, :1]), np.cumsum(self.actions, axis=1)], axis=1)
+        g = np.minimum(gaps, self.lengths[e] - t)
+        summed = self.summed_actions
         return self.inputs[e, t], self.inputs[e, t + g], (summed[e, t + g] - summed[e, t]) / g[:, None]
+
+    @functools.cached_property
+    def lengths(self) -> np.ndarray:
+        """(E,) valid transitions per episode."""
+        return np.bincount(self.index[:, 0], minlength=len(self.inputs))
+
+    @functools.cached_property
+    def summed_actions(self) -> np.ndarray:
+        """(E, T+1, A) running sums of the actions, 0 first: the sum over [t, t + g) is [t + g] − [t]."""
+        return np.concatenate([np.zeros_like(self.actions[:, :1]), np.cumsum(self.actions, axis=1)], axis=1)
 
 
 def transition_index(length: np.ndarray, steps: int) -> np.ndarray:
