@@ -11,13 +11,17 @@ from a2a_jax.errors import UserError
 
 def write_video(path: str | pathlib.Path, frames: np.ndarray, fps: int) -> None:
     """frames (T, H, W, 3) uint8 -> ``path`` (.gif or .mp4)."""
-    import imageio
 
     out = pathlib.Path(path)
     if out.suffix not in (".gif", ".mp4"):
         raise UserError(f"video path must end in .gif or .mp4, got {str(path)!r}")
     out.parent.mkdir(parents=True, exist_ok=True)
-    if out.suffix == ".gif":
-        imageio.mimsave(out, list(frames), duration=1000 / fps, loop=0)
+    if out.suffix == ".gif":  # PIL's fast octree palette per frame: ~0.7 ms a frame, its median cut ~50
+        from PIL import Image
+
+        images = [Image.fromarray(f).quantize(method=Image.Quantize.FASTOCTREE) for f in np.asarray(frames)]
+        images[0].save(out, save_all=True, append_images=images[1:], duration=1000 / fps, loop=0)
     else:
+        import imageio
+
         imageio.mimsave(out, list(frames), fps=fps)

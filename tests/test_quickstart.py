@@ -34,7 +34,7 @@ def tiny_config(out_dir, prior, indomain="indomain_tiny") -> MiniatureConfig:
         planning=miniature.PlanningConfig(seeds=(0,), rollouts=4, max_steps=3, actions_per_plan=2, ddim_steps=2),  # 4 envs
         scores=miniature.ScoresConfig(seeds=(0, 1), episodes=1, clips=2,
                                       continued=miniature.ContinuedConfig(num_steps=2)),
-        out_dir=str(out_dir))
+        workers=2, out_dir=str(out_dir))  # two worker processes, as on a 2-core CPU
 
 
 @pytest.fixture(scope="module")

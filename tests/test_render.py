@@ -45,3 +45,20 @@ def test_a_camera_the_scene_lacks_is_named_with_the_scenes_cameras():
     model = mujoco.MjModel.from_xml_string('<mujoco><worldbody><camera name="side"/></worldbody></mujoco>')
     with pytest.raises(ConfigError, match=r"camera 'corner2' is not in this scene \(its cameras: \['side'\]\)"):
         HostRenderer(model, RenderConfig(32, 32))
+
+
+def test_gif_keeps_every_frame_close_to_its_colours(tmp_path):
+    import imageio.v2 as imageio
+
+    from a2a_jax.video import write_video
+
+    y, x = np.mgrid[:32, :48]
+    scene = np.stack([4 * x, 6 * y, 2 * (x + y)], -1).astype(np.uint8)  # smooth shading, as rendered frames
+    frames = np.stack([scene] * 5)
+    for i, f in enumerate(frames):  # a red square moving right: every frame differs
+        f[8:16, 4 + 6 * i:12 + 6 * i] = (220, 30, 30)
+    write_video(tmp_path / "v.gif", frames, fps=10)
+    back = np.stack([np.asarray(f)[..., :3] for f in imageio.mimread(tmp_path / "v.gif")])
+    assert back.shape == frames.shape
+    err = np.abs(back.astype(int) - frames)
+    assert err.mean() < 4 and err[:, 8:16].max() < 40, (err.mean(), err[:, 8:16].max())

@@ -49,6 +49,7 @@ from a2a_jax.eval.plan import EvalPlanConfig, PlanMethod
 from a2a_jax.eval.plan_tables import mean_std_cell, sample_std
 from a2a_jax.report import markdown_table
 from a2a_jax.runs import atomic_write_text
+from a2a_jax.workers import Job, run_jobs, worker_count
 from ports.render import RenderConfig
 
 # the table's method rows: label -> composition mode (paper Table "Visual Planning on MetaWorld")
@@ -109,6 +110,7 @@ class MiniatureConfig:
     methods: tuple[str, ...] = setting(tuple(METHODS), choices=tuple(METHODS))  # table rows
     planning: PlanningConfig = PlanningConfig()
     scores: ScoresConfig = ScoresConfig()
+    workers: int = setting(0, min=0)  # processes sharing the stages and cells (0: a CPU's cores up to 4, else 1)
     out_dir: str = "outputs/quickstart"  # every stage's folder, table.md
 
     @property
@@ -186,20 +188,6 @@ class Stage:
     def mark(self, done: bool) -> None:
         atomic_write_text(self.marker, json.dumps({"digest": _digest(self.settings), "settings": self.settings,
                                                    "done": done}, default=str, indent=1))
-
-
-def run_stage(stage: Stage, what: str, build: Callable[[], None], log: Callable[[str], None], reused: list[str]) -> None:
-    """Reuses ``stage`` when finished with the same settings, else (re)runs ``build`` (which resumes)."""
-    if stage.done():
-        log(f"reusing {what}: {stage.path}")
-        reused.append(what)
-        return
-    stage.mark(False)
-    log(f"{what}: building {stage.path}")
-    t0 = time.perf_counter()
-    build()
-    stage.mark(True)
-    log(f"{what} done in {time.perf_counter() - t0:.0f}s: {stage.path}")
 
 
 def collect_demos(cfg: MiniatureConfig, out: pathlib.Path, log) -> pathlib.Path:
@@ -297,18 +285,27 @@ def plan_config(cfg: MiniatureConfig, methods: Sequence[PlanMethod], out: pathli
                           out_dir=str(out / "eval" / "plan"))
 
 
-def plan_cells(cfg: MiniatureConfig, prior: str, out: pathlib.Path, log) -> dict:
-    """Closed-loop planning of every (method, task) cell (``a2a eval-plan`` with ``resume``: cells
-    whose rollouts are all in ``plan/results.jsonl`` are kept), a PNG strip of each GIF. Returns the table."""
-    from a2a_jax.eval.plan import evaluate
+_CELLS: list = []  # this process's [(EvalPlanConfig, PlanCells)]: one runner, kept across its cells
 
-    plan = out / "eval" / "plan"
-    # eval-plan logs the table at its end: run_miniature prints it with the others
-    table = evaluate(plan_config(cfg, plan_methods(cfg, prior, out), out), log=lambda m: None if "\n" in m else log(m))
-    for method in cfg.methods:
-        for task in cfg.tasks:
-            strip_png(plan / "gifs" / METHODS[method] / f"{task}.gif")
-    return table
+
+def _plan_cells(pc: EvalPlanConfig):
+    """This process's cell runner of ``pc`` (its loaded models and compiled sampler kept across cells)."""
+    from a2a_jax.eval.plan import PlanCells
+
+    if not _CELLS or _CELLS[0][0] != pc:
+        _CELLS[:] = [(pc, PlanCells(pc))]
+    return _CELLS[0][1]
+
+
+def job_plan(cfg: MiniatureConfig, prior: str, mode: str, task: str, log) -> list[dict]:
+    """One (method, task) cell of closed-loop planning (``a2a eval-plan``'s): its rollout rows;
+    writes its GIF and the GIF's PNG strip."""
+    out = pathlib.Path(cfg.out_dir)
+    method = next(m for m in plan_methods(cfg, prior, out) if m.mode == mode)
+    pc = plan_config(cfg, (method,), out)  # its own checks only: other methods' models may not exist yet
+    rows, _ = _plan_cells(pc).run(method, task, log)
+    strip_png(pathlib.Path(pc.out_dir) / "gifs" / method.name / f"{task}.gif")
+    return rows
 
 
 def strip_png(gif: pathlib.Path, count: int = 6) -> pathlib.Path:
@@ -322,21 +319,23 @@ def strip_png(gif: pathlib.Path, count: int = 6) -> pathlib.Path:
     return path
 
 
-def reward_model(comp, models: dict, task: str):
-    """The TADPoLe reward model of a method (:func:`a2a_jax.rewards.tadpole.composed_reward_model`),
-    each model conditioned as planning conditions it (frame latent before the window + the task's prompt)."""
+def reward_models(comp, models: dict, tasks: Sequence[str]) -> dict:
+    """``{task: RewardModel}``: the TADPoLe reward model of a method
+    (:func:`a2a_jax.rewards.tadpole.composed_reward_model`) per task, each model conditioned as
+    planning conditions it (frame latent before the window + the task's prompt). They share one
+    composed score, so the method's window scorer compiles once for all tasks."""
     from a2a_jax.rewards.tadpole import composed_reward_model
 
     small, large = models.get("small"), models.get("large")
     base = composed_reward_model(comp, small and small.score, large and large.score,
                                  small_text=np.zeros((1, 1, 1)), large_cond=lambda m: None)
 
-    def make_cond(prev):
-        tasks = (task,) * prev.shape[0]
-        return {name: m.cond(prev, tasks) for name, m in (("small", small), ("large", large))
+    def make_cond(task, prev):
+        names = (task,) * prev.shape[0]
+        return {name: m.cond(prev, names) for name, m in (("small", small), ("large", large))
                 if m is not None and (comp.uses_small if name == "small" else comp.uses_large)}
 
-    return dataclasses.replace(base, make_cond=make_cond)
+    return {task: dataclasses.replace(base, make_cond=functools.partial(make_cond, task)) for task in tasks}
 
 
 def method_scores(cfg: MiniatureConfig, method: PlanMethod, demos, small_frames: int, log) -> dict:
@@ -355,9 +354,9 @@ def method_scores(cfg: MiniatureConfig, method: PlanMethod, demos, small_frames:
                          SamplerConfig(num_steps=cfg.planning.ddim_steps, guidance=None), s.continued)
     tad = TadpoleConfig(context_window=small_frames, stride=s.stride, noise_level=s.noise_level, sparse_scale=0.0)
     setting = Setting(small_frames, s.stride, s.noise_level)
-    out = {}
+    out, rewards = {}, reward_models(comp, models, cfg.tasks)
     for task in cfg.tasks:
-        model = reward_model(comp, models, task)
+        model = rewards[task]
         eps = {p: demos.episodes([task], [p]) for p in ("expert", "suboptimal")}
         # every video of the task cut to one length (one reward compile per task): the first video_steps steps
         steps = min([s.video_steps] + [int(e.length[i]) for e in eps.values() for i in range(min(s.episodes, len(e)))])
@@ -401,28 +400,13 @@ def reference_errors(cfg: MiniatureConfig, codec, demos, clip_frames: int) -> di
     return out
 
 
-def score_cells(cfg: MiniatureConfig, prior: str, demos_path: pathlib.Path, out: pathlib.Path, log) -> dict:
-    """Per method (``scores/<mode>.json``, written when the method is done; kept on a rerun), then
-    the continued-denoising references (:func:`reference_errors`)."""
+def job_scores(cfg: MiniatureConfig, prior: str, mode: str, log) -> dict:
+    """One method's discrimination margins and continued-denoising errors on every task (:func:`method_scores`)."""
     from a2a_jax.data.loaders import Demos
-    from a2a_jax.train.indomain import load_indomain
 
-    frames = load_indomain(out / "indomain")[0].config.frames
-    demos = Demos(demos_path)
-    results, kept = {}, 0
-    for method in plan_methods(cfg, prior, out):
-        path = out / "eval" / "scores" / f"{method.mode}.json"
-        if path.is_file():
-            results[method.name] = json.loads(path.read_text())
-            kept += 1
-            continue
-        results[method.name] = method_scores(cfg, method, demos, frames, log)
-        atomic_write_text(path, json.dumps(results[method.name]))
-    if kept:
-        log(f"reusing the scores of {kept} method(s) in {out / 'eval' / 'scores'}")
-    from a2a_jax.prior import load_prior
-
-    return {**results, **reference_errors(cfg, load_prior(prior).codec, demos, frames + 1)}
+    out = pathlib.Path(cfg.out_dir)
+    method = next(m for m in plan_methods(cfg, prior, out) if m.mode == mode)
+    return method_scores(cfg, method, Demos(out / "demos"), indomain_config(cfg, out).model.frames, log)
 
 
 def _cell(values: Sequence[float], fmt: str) -> str:
@@ -509,32 +493,114 @@ def stage_settings(cfg: MiniatureConfig, prior_path: str, prior, out: pathlib.Pa
                      "idm": idm, "finetune": finetuned}}
 
 
+def job_demos(cfg: MiniatureConfig, log) -> None:
+    collect_demos(cfg, pathlib.Path(cfg.out_dir), log)
+
+
+def job_indomain(cfg: MiniatureConfig, prior: str, log) -> None:
+    from a2a_jax.prior import load_prior
+
+    out = pathlib.Path(cfg.out_dir)
+    train_indomain(cfg, out / "demos", out, load_prior(prior).codec)
+
+
+def job_idm(cfg: MiniatureConfig, log) -> None:
+    out = pathlib.Path(cfg.out_dir)
+    train_inverse_dynamics(cfg, out / "demos", out)
+
+
+def job_finetune(cfg: MiniatureConfig, prior: str, log) -> None:
+    from a2a_jax.prior import load_prior
+
+    out = pathlib.Path(cfg.out_dir)
+    finetune(cfg, load_prior(prior), out / "demos", out)
+
+
+STAGES = {"demos": "demos", "indomain": "in-domain model", "idm": "inverse dynamics model",
+          "prior_finetuned": "finetuned prior"}
+
+
+def method_needs(cfg: MiniatureConfig, mode: str) -> tuple[str, ...]:
+    """The stage folders a method's planning and scores wait for."""
+    comp = PlanMethod(mode=mode).composition()
+    return ("idm",) + (("indomain",) if comp.uses_small else ()) + (("prior_finetuned",) if mode == "finetune" else ())
+
+
+def miniature_jobs(cfg: MiniatureConfig, prior: str, todo_stages: Sequence[str], todo_cells: Sequence[tuple[str, str]],
+                   todo_scores: Sequence[str]) -> list[Job]:
+    """The jobs of what is left: stage folders, planning cells (mode, task), score methods."""
+    stage_jobs = {"demos": Job("demos", job_demos, (cfg,)),
+                  "indomain": Job("indomain", job_indomain, (cfg, prior), ("demos",)),
+                  "idm": Job("idm", job_idm, (cfg,), ("demos",)),
+                  "prior_finetuned": Job("prior_finetuned", job_finetune, (cfg, prior), ("demos",))}
+    return ([stage_jobs[s] for s in todo_stages]
+            + [Job(f"plan {mode} {task}", job_plan, (cfg, prior, mode, task), method_needs(cfg, mode), f"plan {mode}")
+               for mode, task in todo_cells]
+            + [Job(f"scores {mode}", job_scores, (cfg, prior, mode), method_needs(cfg, mode), f"scores {mode}")
+               for mode in todo_scores])
+
+
 def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.partial(print, flush=True)) -> dict:
-    """Every stage (module docstring); prints and returns ``{"plan": table, "scores": ..., "markdown": str}``."""
-    from a2a_jax.eval.plan_tables import markdown
+    """Every stage (module docstring) as jobs over ``cfg.workers`` processes
+    (:mod:`a2a_jax.workers`); prints and returns ``{"plan": table, "scores": ..., "markdown": str}``."""
+    from a2a_jax.data.loaders import Demos
+    from a2a_jax.eval.plan import finished_cells
+    from a2a_jax.eval.plan_tables import aggregate, markdown, merge_rows, read_rows, write_rows, write_tables
+    from a2a_jax.progress import Progress
 
     validate(cfg)
     t0 = time.perf_counter()
     out = pathlib.Path(cfg.out_dir)
     prior_path, prior = resolve_prior(cfg)
-    reused: list[str] = []
     say = lambda m: log(f"[quickstart] {m}")
     settings = stage_settings(cfg, prior_path, prior, out)
-    demos = out / "demos"
-    run_stage(Stage(demos, settings["demos"]), "demos", lambda: collect_demos(cfg, out, say), say, reused)
-    run_stage(Stage(out / "indomain", settings["indomain"]),
-              "in-domain model", lambda: train_indomain(cfg, demos, out, prior.codec), say, reused)
-    run_stage(Stage(out / "idm", settings["idm"]),
-              "inverse dynamics model", lambda: train_inverse_dynamics(cfg, demos, out), say, reused)
-    if "finetune" in cfg.methods:
-        run_stage(Stage(out / "prior_finetuned", settings["prior_finetuned"]),
-                  "finetuned prior", lambda: finetune(cfg, prior, demos, out), say, reused)
+    stages = {name: Stage(out / name, settings[name]) for name in STAGES
+              if name != "prior_finetuned" or "finetune" in cfg.methods}
+    reused = [STAGES[name] for name, st in stages.items() if st.done()]
+    for name, st in stages.items():
+        if STAGES[name] in reused:
+            say(f"reusing {STAGES[name]}: {st.path}")
+    todo_stages = [name for name, st in stages.items() if STAGES[name] not in reused]
     ev = Stage(out / "eval", settings["eval"])
     if ev.done():
         reused.append("evaluation")
-    ev.mark(False)
-    plan = plan_cells(cfg, prior_path, out, say)
-    scores = score_cells(cfg, prior_path, demos, out, say)
+    for name in todo_stages + ["eval"]:
+        (ev if name == "eval" else stages[name]).mark(False)
+    pc = plan_config(cfg, plan_methods(cfg, prior_path, out), out)
+    results = pathlib.Path(pc.out_dir) / "results.jsonl"
+    rows = read_rows(results)
+    kept = finished_cells(pc, rows)
+    if kept:
+        say(f"[eval-plan] resume: keeping {len(kept)} finished (method, task) cells of {results}")
+    cells = [(m, t) for m in cfg.methods for t in cfg.tasks if (METHODS[m], t) not in kept]
+    score_dir = out / "eval" / "scores"
+    scores = {m: json.loads((score_dir / f"{m}.json").read_text()) for m in cfg.methods if (score_dir / f"{m}.json").is_file()}
+    if scores:
+        say(f"reusing the scores of {len(scores)} method(s) in {score_dir}")
+    jobs = miniature_jobs(cfg, prior_path, todo_stages, cells, [m for m in cfg.methods if m not in scores])
+    workers = worker_count(cfg.workers)
+    progress = Progress("quickstart", len(jobs), unit="jobs", emit=log)
+    if jobs:
+        progress.phase(f"{len(jobs)} jobs on {workers} worker process(es): {', '.join(todo_stages) or 'no stage'}, "
+                       f"{len(cells)} planning cells, {len(jobs) - len(todo_stages) - len(cells)} score methods")
+    def on_done(job: Job, result) -> None:
+        nonlocal rows
+        if job.name in stages:
+            stages[job.name].mark(True)
+        elif job.fn is job_plan:
+            rows = merge_rows(rows, result)
+            write_rows(results, rows)
+        else:
+            scores[job.args[2]] = result
+            atomic_write_text(score_dir / f"{job.args[2]}.json", json.dumps(result))
+        extra = {"succeeded": f"{sum(r['success'] for r in result)}/{len(result)}"} if job.fn is job_plan else {}
+        progress.update(progress.done + 1, force=True, what=job.name, **extra)
+
+    run_jobs(jobs, workers, on_done, say)
+    plan = aggregate(rows)
+    write_tables(plan, pc.out_dir, lambda m: None if "\n" in m else say(m))
+    scores = {METHODS[m]: scores[m] for m in cfg.methods}
+    scores.update(reference_errors(cfg, prior.codec, Demos(out / "demos"), indomain_config(cfg, out).model.frames + 1))
     ev.mark(True)
     text = "\n\n".join([
         "## Visual planning (closed loop)\n\n" + markdown(plan),

@@ -310,56 +310,83 @@ def plan_gif(frames: np.ndarray, plans: np.ndarray) -> np.ndarray:
     return row.transpose(0, 1, 3, 2, 4, 5).reshape(T1, K * H, (1 + P) * W, 3)
 
 
+class PlanCells:
+    """Runs (method, task) cells of one config: the inverse dynamics model loaded at the first
+    cell, the current method's models and compiled sampler kept for its next task (a new method
+    replaces them). :func:`evaluate` runs every cell through one; the miniature spreads cells over
+    worker processes, one each."""
+
+    def __init__(self, cfg: EvalPlanConfig):
+        validate(cfg)
+        self.cfg, self.mesh = cfg, device_mesh(cfg.devices)
+        self._idm_fn = None
+        self._method, self._models, self._video = None, None, None
+
+    def compiled(self, method: PlanMethod) -> bool:
+        """Whether ``method``'s sampler is compiled here (a cell of it ran last)."""
+        return method == self._method and self._video is not None
+
+    def run(self, method: PlanMethod, task: str, log: Callable[[str], None] = print) -> tuple[list[dict], int]:
+        """One cell: ``(rows, agent steps run)``, a row per rollout; writes its GIF."""
+        from a2a_jax.planning.train_idm import idm_action_fn, load_idm
+        from a2a_jax.video import write_video
+
+        cfg, n = self.cfg, len(self.cfg.seeds) * self.cfg.rollouts
+        if self._idm_fn is None:
+            idm_model, idm_params, _ = load_idm(cfg.idm)
+            self._idm_fn = idm_action_fn(idm_model, idm_params)
+        if method != self._method:
+            self._method, self._models, self._video = method, None, None  # the last method's memory goes first
+            self._models = load_method(cfg, method, self.mesh)
+        env = make_env(MetaWorldConfig(task=task, physics=cfg.physics))
+        if cfg.max_steps * cfg.action_repeat > env.max_path_length:
+            raise ConfigError(f"max_steps {cfg.max_steps} x action_repeat {cfg.action_repeat} exceeds {task}'s max "
+                              f"path length {env.max_path_length}")
+        step = action_repeat(env, cfg.action_repeat).step
+        planner = build_planner(cfg, method, env, task, n, self._models, self.mesh, step, reuse=self._video)
+        self._video = planner if isinstance(planner, VideoPlanner) else None
+        state = reset_seeds(env, task, cfg.seeds, cfg.rollouts)
+        key = jax.random.fold_in(jax.random.PRNGKey(cfg.sample_seed), zlib.crc32(task.encode()) & 0x7FFFFFFF)
+        res = closed_loop(env, planner, self._idm_fn, state, key, max_steps=cfg.max_steps, render=cfg.render,
+                          record=min(cfg.gif_envs, n), mesh=self.mesh, step_fn=step, action_repeat=cfg.action_repeat,
+                          actions_per_plan=cfg.actions_per_plan, log=lambda s: log(f"[eval-plan] {method.name} {task} {s}"))
+        seen = prompts_for(task).seen
+        rows = [{"method": method.name, "task": task, "seen": seen, "seed": int(cfg.seeds[i // cfg.rollouts]),
+                 "rollout": i % cfg.rollouts, "success": bool(res.first_success[i] > 0),
+                 "steps": int(res.first_success[i])} for i in range(n)]
+        if cfg.gif_envs > 0:
+            write_video(str(pathlib.Path(cfg.out_dir) / "gifs" / method.name / f"{task}.gif"),
+                        plan_gif(res.frames, res.plans), fps=10)
+        return rows, res.steps
+
+
+def finished_cells(cfg: EvalPlanConfig, rows: Sequence[dict]) -> set[tuple[str, str]]:
+    """The (method name, task) cells of ``cfg`` whose rollouts are all in ``rows``."""
+    n = len(cfg.seeds) * cfg.rollouts
+    return {(m.name, t) for m in cfg.methods for t in cfg.tasks
+            if sum(r["method"] == m.name and r["task"] == t for r in rows) >= n}
+
+
 def evaluate(cfg: EvalPlanConfig, log: Callable[[str], None] = print) -> dict:
     """Runs every method on every task (see the module docstring); returns the merged table."""
-    validate(cfg)
-    from a2a_jax.planning.train_idm import idm_action_fn, load_idm
-    from a2a_jax.video import write_video
-
+    cells = PlanCells(cfg)
     out = pathlib.Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     own = read_rows(out / "results.jsonl")
     rows = merge_rows(*[read_rows(p) for p in cfg.merge], own)
-    n = len(cfg.seeds) * cfg.rollouts
-    done = {(m.name, t) for m in cfg.methods for t in cfg.tasks
-            if cfg.resume and sum(r["method"] == m.name and r["task"] == t for r in own) >= n}
+    done = finished_cells(cfg, own) if cfg.resume else set()
     if done:
         log(f"[eval-plan] resume: keeping {len(done)} finished (method, task) cells of {out / 'results.jsonl'}")
-    if len(done) < len(cfg.methods) * len(cfg.tasks):  # a cell to run: it needs the IDM
-        idm_model, idm_params, _ = load_idm(cfg.idm)
-        idm_fn = idm_action_fn(idm_model, idm_params)
-    mesh = device_mesh(cfg.devices)
     progress = Progress("eval-plan", len(cfg.methods) * len(cfg.tasks), start=len(done), unit="tasks", emit=log)
     for method in cfg.methods:
-        todo = [t for t in cfg.tasks if (method.name, t) not in done]
-        if not todo:
-            continue
-        models, video = load_method(cfg, method, mesh), None
-        for task in todo:
-            progress.phase(f"planning {method.name} on {task}" + ("" if video else " (its first plan compiles)"))
+        for task in [t for t in cfg.tasks if (method.name, t) not in done]:
+            progress.phase(f"planning {method.name} on {task}" + ("" if cells.compiled(method) else " (its first plan compiles)"))
             t0 = time.perf_counter()
-            env = make_env(MetaWorldConfig(task=task, physics=cfg.physics))
-            if cfg.max_steps * cfg.action_repeat > env.max_path_length:
-                raise ConfigError(f"max_steps {cfg.max_steps} x action_repeat {cfg.action_repeat} exceeds {task}'s max "
-                                  f"path length {env.max_path_length}")
-            step = action_repeat(env, cfg.action_repeat).step
-            planner = build_planner(cfg, method, env, task, n, models, mesh, step, reuse=video)
-            video = planner if isinstance(planner, VideoPlanner) else None
-            state = reset_seeds(env, task, cfg.seeds, cfg.rollouts)
-            key = jax.random.fold_in(jax.random.PRNGKey(cfg.sample_seed), zlib.crc32(task.encode()) & 0x7FFFFFFF)
-            res = closed_loop(env, planner, idm_fn, state, key, max_steps=cfg.max_steps, render=cfg.render,
-                              record=min(cfg.gif_envs, n), mesh=mesh, step_fn=step, action_repeat=cfg.action_repeat,
-                              actions_per_plan=cfg.actions_per_plan, log=lambda s: log(f"[eval-plan] {method.name} {task} {s}"))
-            seen = prompts_for(task).seen
-            new = [{"method": method.name, "task": task, "seen": seen, "seed": int(cfg.seeds[i // cfg.rollouts]),
-                    "rollout": i % cfg.rollouts, "success": bool(res.first_success[i] > 0),
-                    "steps": int(res.first_success[i])} for i in range(n)]
+            new, steps = cells.run(method, task, log)
             rows = merge_rows(rows, new)
             write_rows(out / "results.jsonl", rows)
-            if cfg.gif_envs > 0:
-                write_video(str(out / "gifs" / method.name / f"{task}.gif"), plan_gif(res.frames, res.plans), fps=10)
             progress.update(progress.done + 1, force=True, what=f"{method.name} {task}",
-                            succeeded=f"{sum(r['success'] for r in new)}/{n}", steps=res.steps,
+                            succeeded=f"{sum(r['success'] for r in new)}/{len(new)}", steps=steps,
                             seconds=round(time.perf_counter() - t0, 1))
     table = aggregate(rows)
     write_tables(table, out, log)

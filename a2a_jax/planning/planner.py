@@ -37,6 +37,7 @@ from jax.sharding import Mesh
 from a2a_jax.composition import CompositionConfig, ScoreModel, composed_eps_fn, composed_frames, sharded_score_model
 from a2a_jax.config import ConfigError
 from a2a_jax.diffusion.sampling import SamplerConfig, sample
+from a2a_jax.envs.base import first_env
 from a2a_jax.envs.metaworld.experts import expert_action
 from a2a_jax.parallel import check_divisible, device_mesh, device_rows, per_device, shard_batch
 from a2a_jax.planning.codec import FrameCodec
@@ -215,13 +216,17 @@ def closed_loop(env, planner, idm_fn: Callable, state, key: jax.Array, *, max_st
     while t < max_steps and (first < 0).any():
         plan = planner.plan(state, frames, jax.random.fold_in(key, t))
         pairs = np.concatenate([frames[:, None], plan], axis=1)
-        for i in range(min(actions_per_plan, max_steps - t)):
+        n_actions = min(actions_per_plan, max_steps - t)
+        for i in range(n_actions):
             action = idm_fn(*shard_batch((pairs[:, i], pairs[:, i + 1]), mesh))
             state = step_fn(state, action)
             t += 1
             host = jax.device_get(state)
             first = np.where(np.asarray(host.success) & (first < 0), t * action_repeat, first)
-            frames = env.render(host, render)
+            if i == n_actions - 1:  # the next plan starts from every env's frame
+                frames = env.render(host, render)
+            elif record:  # in between only the recorded envs' frames are used
+                frames = env.render(first_env(host, record), render)
             achieved.append(frames[:record])
             planned.append(plan[:record])
             if log is not None and (t % 10 == 0 or not (first < 0).any()):

@@ -246,19 +246,23 @@ def _score_chunks(model, cfg, windows, prev, noise, t):
     d, m, k = windows.shape[0], windows.shape[1], cfg.windows_per_call
     pad = (-m) % k
     padded = [jnp.concatenate([a, jnp.repeat(a[:, -1:], pad, 1)], 1) if pad else a for a in (windows, prev, noise, t)]
-    fn = _chunk_fn(model, cfg)
+    fn = _chunk_fn(model.pair_fn, model.jittable, cfg.alignment_scale, cfg.recon_scale)
     flat = lambda a: a.reshape((d * a.shape[1],) + a.shape[2:])
-    chunks = [fn(*(flat(a[:, i:i + k]) for a in padded)) for i in range(0, m + pad, k)]
+    chunks = []
+    for i in range(0, m + pad, k):
+        w, p, n, tt = (flat(a[:, i:i + k]) for a in padded)
+        chunks.append(fn(model.schedule, w, model.make_cond(p), n, tt))
     return jnp.concatenate([c.reshape((d, -1) + c.shape[1:]) for c in chunks], 1)[:, :m]
 
 
 @functools.cache
-def _chunk_fn(model: RewardModel, cfg: TadpoleConfig):
-    def fn(windows, prev, noise, t):
-        return window_scores(model.pair_fn, model.schedule, windows, noise, t, model.make_cond(prev),
-                             cfg.alignment_scale, cfg.recon_scale)
+def _chunk_fn(pair_fn: EpsPairFn, jittable: bool, alignment_scale: float, recon_scale: float):
+    """The window scorer of one composed ``pair_fn``, its cond an argument: reward models that
+    differ only in ``make_cond`` (one per task of a method) share one compile."""
+    def fn(schedule, windows, cond, noise, t):
+        return window_scores(pair_fn, schedule, windows, noise, t, cond, alignment_scale, recon_scale)
 
-    return jax.jit(fn) if model.jittable else fn
+    return jax.jit(fn) if jittable else fn
 
 
 def episode_rewards(model: RewardModel, cfg: TadpoleConfig, latents: jax.Array, success: jax.Array,
