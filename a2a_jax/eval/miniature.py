@@ -78,7 +78,7 @@ class PlanningConfig:
     rollouts: int = setting(2, min=1)  # per seed and task
     max_steps: int = setting(100, min=1)  # agent steps per rollout (each action repeated action_repeat times)
     action_repeat: int = setting(2, min=1)  # env steps per agent step (official planning env: 2)
-    actions_per_plan: int = setting(4, min=1)  # agent steps per plan (official plan_count: 1; the GPU size's)
+    actions_per_plan: int = setting(8, min=1)  # agent steps per plan: a whole 8-frame plan (official plan_count: 1; the GPU size's)
     ddim_steps: int = setting(10, min=1)  # paper: 25
 
 
@@ -583,12 +583,15 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     if jobs:
         progress.phase(f"{len(jobs)} jobs on {workers} worker process(es): {', '.join(todo_stages) or 'no stage'}, "
                        f"{len(cells)} planning cells, {len(jobs) - len(todo_stages) - len(cells)} score methods")
+    order = {METHODS[m]: i for i, m in enumerate(cfg.methods)}
+
     def on_done(job: Job, result) -> None:
         nonlocal rows
         if job.name in stages:
             stages[job.name].mark(True)
-        elif job.fn is job_plan:
-            rows = merge_rows(rows, result)
+        elif job.fn is job_plan:  # rows in the table's order (methods, then tasks), whichever cell ends first
+            rows = sorted(merge_rows(rows, result), key=lambda r: (order.get(r["method"], len(order)),
+                                                                   cfg.tasks.index(r["task"]) if r["task"] in cfg.tasks else 0))
             write_rows(results, rows)
         else:
             scores[job.args[2]] = result
