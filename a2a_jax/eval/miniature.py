@@ -276,6 +276,11 @@ def plan_methods(cfg: MiniatureConfig, prior: str, out: pathlib.Path) -> tuple[P
                  for m in cfg.methods)
 
 
+def plan_method(cfg: MiniatureConfig, prior: str, mode: str) -> PlanMethod:
+    """The eval-plan method of table row ``mode`` (:func:`plan_methods`)."""
+    return next(m for m in plan_methods(cfg, prior, pathlib.Path(cfg.out_dir)) if m.mode == mode)
+
+
 def plan_config(cfg: MiniatureConfig, methods: Sequence[PlanMethod], out: pathlib.Path) -> EvalPlanConfig:
     p = cfg.planning
     return EvalPlanConfig(methods=tuple(methods), tasks=cfg.tasks, seeds=p.seeds, rollouts=p.rollouts,
@@ -301,7 +306,7 @@ def job_plan(cfg: MiniatureConfig, prior: str, mode: str, task: str, log) -> lis
     """One (method, task) cell of closed-loop planning (``a2a eval-plan``'s): its rollout rows;
     writes its GIF and the GIF's PNG strip."""
     out = pathlib.Path(cfg.out_dir)
-    method = next(m for m in plan_methods(cfg, prior, out) if m.mode == mode)
+    method = plan_method(cfg, prior, mode)
     pc = plan_config(cfg, (method,), out)  # its own checks only: other methods' models may not exist yet
     rows, _ = _plan_cells(pc).run(method, task, log)
     strip_png(pathlib.Path(pc.out_dir) / "gifs" / method.name / f"{task}.gif")
@@ -405,8 +410,7 @@ def job_scores(cfg: MiniatureConfig, prior: str, mode: str, log) -> dict:
     from a2a_jax.data.loaders import Demos
 
     out = pathlib.Path(cfg.out_dir)
-    method = next(m for m in plan_methods(cfg, prior, out) if m.mode == mode)
-    return method_scores(cfg, method, Demos(out / "demos"), indomain_config(cfg, out).model.frames, log)
+    return method_scores(cfg, plan_method(cfg, prior, mode), Demos(out / "demos"), indomain_config(cfg, out).model.frames, log)
 
 
 def _cell(values: Sequence[float], fmt: str) -> str:
@@ -556,16 +560,16 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     settings = stage_settings(cfg, prior_path, prior, out)
     stages = {name: Stage(out / name, settings[name]) for name in STAGES
               if name != "prior_finetuned" or "finetune" in cfg.methods}
-    reused = [STAGES[name] for name, st in stages.items() if st.done()]
-    for name, st in stages.items():
-        if STAGES[name] in reused:
-            say(f"reusing {STAGES[name]}: {st.path}")
-    todo_stages = [name for name, st in stages.items() if STAGES[name] not in reused]
+    finished = [name for name, st in stages.items() if st.done()]
+    for name in finished:
+        say(f"reusing {STAGES[name]}: {stages[name].path}")
+    reused = [STAGES[name] for name in finished]
+    todo_stages = [name for name in stages if name not in finished]
     ev = Stage(out / "eval", settings["eval"])
     if ev.done():
         reused.append("evaluation")
-    for name in todo_stages + ["eval"]:
-        (ev if name == "eval" else stages[name]).mark(False)
+    for st in [stages[name] for name in todo_stages] + [ev]:
+        st.mark(False)
     pc = plan_config(cfg, plan_methods(cfg, prior_path, out), out)
     results = pathlib.Path(pc.out_dir) / "results.jsonl"
     rows = read_rows(results)
@@ -584,6 +588,7 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
         progress.phase(f"{len(jobs)} jobs on {workers} worker process(es): {', '.join(todo_stages) or 'no stage'}, "
                        f"{len(cells)} planning cells, {len(jobs) - len(todo_stages) - len(cells)} score methods")
     order = {METHODS[m]: i for i, m in enumerate(cfg.methods)}
+    task_order = {t: i for i, t in enumerate(cfg.tasks)}
 
     def on_done(job: Job, result) -> None:
         nonlocal rows
@@ -591,9 +596,9 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
             stages[job.name].mark(True)
         elif job.fn is job_plan:  # rows in the table's order (methods, then tasks), whichever cell ends first
             rows = sorted(merge_rows(rows, result), key=lambda r: (order.get(r["method"], len(order)),
-                                                                   cfg.tasks.index(r["task"]) if r["task"] in cfg.tasks else 0))
+                                                                   task_order.get(r["task"], len(task_order))))
             write_rows(results, rows)
-        else:
+        else:  # job_scores(cfg, prior, mode)
             scores[job.args[2]] = result
             atomic_write_text(score_dir / f"{job.args[2]}.json", json.dumps(result))
         extra = {"succeeded": f"{sum(r['success'] for r in result)}/{len(result)}"} if job.fn is job_plan else {}
