@@ -30,7 +30,6 @@ import argparse
 import dataclasses
 import os
 import sys
-import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
@@ -39,6 +38,7 @@ os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")  # torch shares 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import torch  # noqa: E402
+from timing import seconds_per_call  # noqa: E402
 
 from a2a_jax.composition import CompositionConfig, composed_eps_fn, indomain_score_model  # noqa: E402
 from a2a_jax.config import load_config  # noqa: E402
@@ -95,15 +95,7 @@ def sync(device: torch.device) -> None:
 
 def timed(fn, device, repeats: int) -> float:
     """Mean seconds per call of ``fn`` over ``repeats`` calls, after one warm-up call."""
-    fn()
-    sync(device)
-    t = time.perf_counter()
-    for _ in range(repeats):
-        out = fn()
-    if isinstance(out, jax.Array):
-        out.block_until_ready()
-    sync(device)
-    return (time.perf_counter() - t) / repeats
+    return seconds_per_call(fn, repeats, lambda: sync(device))
 
 
 def matmul_tflops(n: int, dtype: torch.dtype, device: torch.device) -> float:

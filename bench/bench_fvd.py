@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
@@ -33,6 +32,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from timing import seconds_per_call  # noqa: E402
 
 from a2a_jax.composition import CompositionConfig  # noqa: E402
 from a2a_jax.diffusion.sampling import SamplerConfig  # noqa: E402
@@ -49,26 +49,13 @@ TABLE_METHODS, TABLE_SETS, TABLE_VIDEOS = 6, 2, 1000
 FEATURE_VIDEOS = (1 + TABLE_METHODS * 2) * TABLE_SETS * TABLE_VIDEOS  # real + generated, both kinds
 
 
-def timed(fn, repeats: int, sync) -> float:
-    """Seconds per call after one warm-up call."""
-    fn()
-    sync()
-    t0 = time.perf_counter()
-    for _ in range(repeats):
-        out = fn()
-    if isinstance(out, jax.Array):
-        out.block_until_ready()
-    sync()
-    return (time.perf_counter() - t0) / repeats
-
-
 def bench_i3d(cfg: I3DConfig, px: int, frames: int, batches, repeats: int, sync) -> list[list[str]]:
     model = I3D(cfg)
     fn = feature_fn(model, init_i3d_params(model, jax.random.key(0)))
     rows = []
     for b in batches:
         videos = jnp.asarray(np.random.default_rng(b).integers(0, 256, (b, frames, px, px, 3), dtype=np.uint8))
-        sec = timed(lambda: fn(videos), repeats, sync)
+        sec = seconds_per_call(lambda: fn(videos), repeats, sync)
         rows.append(["I3D features", f"{frames} x {px}^2 -> {cfg.resolution}^2", str(b), f"{sec:.3f}",
                      f"{b / sec:.1f}", f"{FEATURE_VIDEOS * sec / b / 3600:.2f} h ({FEATURE_VIDEOS} videos)"])
         print(" | ".join(rows[-1]), flush=True)
@@ -94,7 +81,7 @@ def bench_generation(ad, small, text_dim, px, frames, batches, ddim, cd_steps, r
             tasks = ["bench"] * b
             for kind, fn, steps in (("free-form", lambda: gen.free_form(clips[:, 0], tasks, jax.random.key(0)), ddim),
                                     ("continued", lambda: gen.continued(clips, tasks, jax.random.key(0))[0], cd_steps)):
-                sec = timed(fn, repeats, sync)
+                sec = seconds_per_call(fn, repeats, sync)
                 videos = TABLE_METHODS * TABLE_SETS * TABLE_VIDEOS
                 rows.append([f"{mode} {kind} ({steps} steps)", f"{1 + frames} x {px}^2", str(b), f"{sec:.3f}",
                              f"{b / sec:.2f}", f"{videos * sec / b / 3600:.2f} h ({videos} videos at this rate)"])

@@ -17,6 +17,7 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
+from timing import seconds_per_call
 
 from a2a_jax.config import load_config
 from a2a_jax.data.latents import synthetic_clips
@@ -31,21 +32,10 @@ def _flops(compiled) -> float:
     return float(cost.get("flops", 0.0)) if cost else 0.0
 
 
-def _timed(fn, repeats: int) -> float:
-    """Seconds per call of ``fn`` (which must block), best of ``repeats``."""
-    best = float("inf")
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
-
-
 def matmul_tflops(n: int, dtype) -> float:
     a = jnp.ones((n, n), dtype)
     f = jax.jit(lambda a: a @ a)
-    f(a).block_until_ready()
-    return 2 * n**3 / _timed(lambda: f(a).block_until_ready(), 5) / 1e12
+    return 2 * n**3 / seconds_per_call(lambda: f(a), 5, best=True) / 1e12
 
 
 def main() -> None:
@@ -93,9 +83,8 @@ def main() -> None:
     for b in (int(s) for s in args.sample_batches.split(",")):
         frame, txt = jnp.tile(latents[:1, 0], (b, 1, 1, 1)), jnp.tile(text[:1], (b, 1, 1))
         run = lambda: sample_clips(state.ema_params, frame, txt, jax.random.key(0), schedule, model=model,
-                                   sampler=sampler).block_until_ready()
-        run()
-        plans[b] = _timed(run, 3)
+                                   sampler=sampler)
+        plans[b] = seconds_per_call(run, 3, best=True)
 
     achieved = step_flops * steps_per_s / 1e12
     print(f"\nin-domain model, {'paper' if args.paper else 'tiny'} config: {n_params / 1e6:.2f}M parameters, "

@@ -41,6 +41,7 @@ os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")  # torch replica
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from timing import seconds_per_call  # noqa: E402
 
 import a2a_jax  # noqa: E402,F401  (XLA flags, MUJOCO_GL, compile cache)
 from a2a_jax.composition import CompositionConfig, sharded_score_model  # noqa: E402
@@ -79,16 +80,6 @@ def sizes(paper: bool) -> Sizes:
     return Sizes(8, 3, 2, 12, "float32", load_config(SuperviseConfig, "tdmpc_tiny").tdmpc)
 
 
-def timed(fn, repeats: int) -> float:
-    """Seconds per call of ``fn`` (its result blocked on), after one warm-up call."""
-    jax.block_until_ready(fn())
-    t0 = time.perf_counter()
-    for _ in range(repeats):
-        out = fn()
-    jax.block_until_ready(out)
-    return (time.perf_counter() - t0) / repeats
-
-
 # ------------------------------------------------------------------------------ env, training
 
 
@@ -96,7 +87,7 @@ def env_rate(task: str, devices: int, n_envs: int, steps: int) -> float:
     """Env steps/s of the expert rollout with ``n_envs`` split over ``devices``."""
     env = make_env(task)
     state = shard_batch(env.reset(jax.random.PRNGKey(0), n_envs), device_mesh(devices))
-    return n_envs * steps / timed(lambda: rollout(env, expert_policy(task), state, steps), 1)
+    return n_envs * steps / seconds_per_call(lambda: rollout(env, expert_policy(task), state, steps), 1)
 
 
 def train_rate(config: str, devices: int, batch: int, steps: int) -> float:
@@ -170,7 +161,7 @@ def plan_rate(mode: str, devices: int, n_envs: int, s: Sizes, paper: bool, repea
                            ["bench"] * n_envs, mesh)
     px = s.latent * codec.factor
     frames = np.random.default_rng(0).integers(0, 256, (n_envs, px, px, 3), dtype=np.uint8)
-    return n_envs / timed(lambda: planner.plan(None, frames, jax.random.key(0)), repeats)
+    return n_envs / seconds_per_call(lambda: planner.plan(None, frames, jax.random.key(0)), repeats)
 
 
 # --------------------------------------------------------------------------------- rewards
@@ -196,7 +187,7 @@ def reward_rate(mode: str, devices: int, n_episodes: int, s: Sizes, paper: bool,
     latents = jax.random.normal(jax.random.key(3), (n_episodes, s.episode + 1, s.latent, s.latent, 4))
     latents, success = shard_batch((latents, jnp.zeros((n_episodes, s.episode))), mesh)
     fn = lambda: episode_rewards(model, cfg, latents, success, jax.random.key(4), mesh)
-    return n_episodes * s.episode / timed(fn, repeats)
+    return n_episodes * s.episode / seconds_per_call(fn, repeats)
 
 
 # ---------------------------------------------------------------------------------- TD-MPC
@@ -210,7 +201,7 @@ def tdmpc_plan_rate(cfg: tdmpc.TDMPCConfig, devices: int, n_envs: int, repeats: 
     obs, mean = shard_batch((jnp.zeros((n_envs, 39)), jnp.zeros((n_envs, cfg.horizon, 4))), mesh)
     fn = lambda: tdmpc.plan(told, params, obs, mean, jnp.bool_(False), 10**6, jax.random.key(1), horizon=cfg.horizon,
                             eval_mode=False)
-    return n_envs / timed(fn, repeats)
+    return n_envs / seconds_per_call(fn, repeats)
 
 
 def tdmpc_update_rate(cfg: tdmpc.TDMPCConfig, devices: int, batch: int, updates: int, repeats: int) -> float:
@@ -226,7 +217,7 @@ def tdmpc_update_rate(cfg: tdmpc.TDMPCConfig, devices: int, batch: int, updates:
                                                           num_updates=updates, mesh=mesh)
         return m
 
-    return batch * updates / timed(step, repeats)
+    return batch * updates / seconds_per_call(step, repeats)
 
 
 # ------------------------------------------------------------------------------------ main

@@ -22,6 +22,7 @@ import time
 
 import jax
 import numpy as np
+from timing import seconds_per_call
 
 import a2a_jax  # noqa: F401  (XLA flags, MUJOCO_GL, compile cache)
 from a2a_jax.config import from_dict, merge, parse_overrides, to_dict
@@ -36,29 +37,33 @@ def physics_variant(overrides: str) -> PhysicsConfig:
     return from_dict(PhysicsConfig, merge(to_dict(PhysicsConfig()), parse_overrides(overrides.split())))
 
 
-def batched_rate(task: str, physics: PhysicsConfig, n_envs: int, steps: int) -> tuple[float, float, float]:
-    """(seconds to the end of the first rollout (compile included), env steps/s of the second,
-    expert success rate within ``steps``) at ``n_envs``."""
+def batched_rate(task: str, physics: PhysicsConfig, n_envs: int, steps: int, repeats: int) -> tuple[float, float, float]:
+    """(seconds to the end of the first rollout (compile included), env steps/s of the fastest of
+    ``repeats`` further rollouts, expert success rate within ``steps``) at ``n_envs``."""
     env = make_env(MetaWorldConfig(task=task, physics=physics))
     t0 = time.perf_counter()
     state = jax.block_until_ready(jax.device_put(env.reset(jax.random.PRNGKey(0), n_envs)))
-    jax.block_until_ready(rollout(env, expert_policy(task), state, steps))
-    compile_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
     _, trace = jax.block_until_ready(rollout(env, expert_policy(task), state, steps))
-    rate = n_envs * steps / (time.perf_counter() - t0)
-    return compile_s, rate, float((first_success(trace["success"]) > 0).mean())
+    compile_s = time.perf_counter() - t0
+    seconds = seconds_per_call(lambda: rollout(env, expert_policy(task), state, steps), repeats, best=True,
+                               warmup=False)
+    return compile_s, n_envs * steps / seconds, float((first_success(trace["success"]) > 0).mean())
 
 
-def reference_rate(task: str, steps: int) -> float:
+def reference_rate(task: str, steps: int, repeats: int) -> float:
+    """Env steps/s of metaworld's own env under its own expert, one process: the fastest of
+    ``repeats`` episodes' first ``steps`` steps (resets not timed)."""
     from ports.metaworld_ref import make_reference_env, reference_policy
 
     env, policy = make_reference_env(task), reference_policy(task)
-    obs, _ = env.reset()
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        obs, *_ = env.step(np.clip(policy.get_action(obs), -1, 1))
-    return steps / (time.perf_counter() - t0)
+    times = []
+    for _ in range(repeats):
+        obs, _ = env.reset()
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            obs, *_ = env.step(np.clip(policy.get_action(obs), -1, 1))
+        times.append(time.perf_counter() - t0)
+    return steps / min(times)
 
 
 def render_rate(task: str, size: int, fast: bool, frames: int) -> float:
@@ -104,6 +109,7 @@ def main() -> None:
     parser.add_argument("--render-sizes", default="128")
     parser.add_argument("--render-frames", type=int, default=16)
     parser.add_argument("--physics", nargs="*", default=[""], help="PhysicsConfig override sets to compare")
+    parser.add_argument("--repeats", type=int, default=5, help="timed repeats of each rate: its fastest is reported")
     parser.add_argument("--breakdown", type=int, default=0, help="envs at which to time a step's parts (0: off)")
     args = parser.parse_args()
     device = jax.devices()[0].device_kind
@@ -115,12 +121,12 @@ def main() -> None:
             print(markdown_table(rows))
         return
     rows = [("what", "physics", "envs", "env steps/s", "physics steps/s", "expert success", "compile s")]
-    ref = reference_rate(args.task, 200)
+    ref = reference_rate(args.task, 200, args.repeats)
     rows.append(("CPU metaworld (1 process)", "-", "1", f"{ref:,.0f}", f"{5 * ref:,.0f}", "-", "-"))
     for overrides in args.physics:
         physics = physics_variant(overrides)
         for n in (int(x) for x in args.envs.split(",")):
-            compile_s, rate, success = batched_rate(args.task, physics, n, args.steps)
+            compile_s, rate, success = batched_rate(args.task, physics, n, args.steps, args.repeats)
             host = physics_backend(physics.backend) == "mujoco"
             what = f"C MuJoCo, {physics.threads or os.cpu_count()} threads" if host else f"MJX on {device}"
             rows.append((what, overrides or "default", str(n), f"{rate:,.0f}",

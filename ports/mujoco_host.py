@@ -150,12 +150,13 @@ class HostPhysics:
                  for k, base in (("body_pos", self.body_pos0), ("site_pos", self.site_pos0)) if k in inputs}
         N = state.shape[0]
         out = {k: np.empty((N,) + shape) for k, shape in self.shapes.items()}
+        finite = np.isfinite(state).all(axis=1)
 
         def one(model, data, i):
             for k, v in edits.items():
                 getattr(model, k)[:] = v[i]
             mujoco.mj_setState(model, data, state[i], SPEC)
-            if not np.isfinite(state[i]).all():
+            if not finite[i]:
                 pass  # a blown-up env stays as it is (MuJoCo would reset it with a warning)
             elif op == "hold_mocap":
                 for _ in range(n):

@@ -4,9 +4,31 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
+
+def _pin_xdist_worker() -> None:
+    """Under ``pytest -n N``: pin this worker to its share of the cores before JAX starts, and with
+    one core turn XLA's Eigen threads off, as the quickstart's workers do (a2a_jax.workers)."""
+    name, count = os.environ.get("PYTEST_XDIST_WORKER"), os.environ.get("PYTEST_XDIST_WORKER_COUNT")
+    if not name or not count:
+        return
+    from a2a_jax.workers import SINGLE_THREAD_FLAGS, worker_cores
+
+    cores = worker_cores(int(count))[int(name.removeprefix("gw")) % int(count)]
+    os.sched_setaffinity(0, cores)
+    if len(cores) == 1:
+        os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {SINGLE_THREAD_FLAGS}".strip()
+
+
+_pin_xdist_worker()
+
 import pytest  # noqa: E402
 
 import a2a_jax  # noqa: E402,F401  (sets MUJOCO_GL, XLA CPU flags and the compile cache before JAX starts)
+
+
+def pytest_xdist_auto_num_workers(config) -> int:
+    """``-n auto``: one worker per core, at most 2 (a worker peaks near 10 GB)."""
+    return max(1, min(len(os.sched_getaffinity(0)), 2))
 
 
 @pytest.fixture
