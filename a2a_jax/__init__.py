@@ -32,6 +32,18 @@ if _jaxlib_minor() < (0, 11) and "xla_cpu_use_fusion_emitters" not in _os.enviro
 _os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", _os.path.join(_os.path.expanduser("~"), ".cache", "a2a_jax", "xla"))
 _os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "2")
 
+JAX_SHARE_WITH_TORCH = "0.35"  # of the accelerator's memory, where torch models run beside JAX
+
+
+def share_accelerator_with_torch() -> None:
+    """Call before JAX's first use where torch models (AnimateDiff, VAE, I3D) share the accelerator:
+    JAX allocates on demand instead of preallocating 75% of the memory, and grows to at most
+    ``JAX_SHARE_WITH_TORCH`` of it (an explicit setting wins). Measured on an H100: uncapped, JAX's
+    pool grew to ~61 GB while XLA autotuned the in-domain model's convolutions (programs with
+    0.5 GB of temporaries), and AnimateDiff at 15 envs then ran out of memory."""
+    _os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+    _os.environ.setdefault("XLA_PYTHON_CLIENT_MEM_FRACTION", JAX_SHARE_WITH_TORCH)
+
 # Known-harmless noise of dependencies, silenced at its source (an explicit setting wins):
 # transformers' torchvision-fallback notes, diffusers' "modules that should be kept in float32: []"
 # and both libraries' weight-loading progress bars.

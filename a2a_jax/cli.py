@@ -16,6 +16,8 @@ import sys
 import traceback
 from typing import Callable
 
+from a2a_jax import share_accelerator_with_torch
+
 
 @dataclasses.dataclass(frozen=True)
 class Verb:
@@ -55,10 +57,9 @@ VERBS: dict[str, Verb] = {
     "weights": Verb("a2a_jax.weights:cli_weights", "a2a_jax.weights:WeightsConfig", "weights",
                     "per paper table: which checkpoints/<public repo> folders and files are present"),
 }
-# verbs whose torch models (AnimateDiff, VAE, I3D) share the accelerator with JAX: JAX must not
-# preallocate 75% of its memory up front (XLA_PYTHON_CLIENT_PREALLOCATE; an explicit setting wins)
-SHARES_ACCELERATOR_WITH_TORCH = ("finetune", "dreambooth", "eval-plan", "quickstart", "supervise", "discriminate",
-                                 "fvd")
+# verbs whose torch models (AnimateDiff, VAE, I3D) share the accelerator with JAX
+# (a2a_jax.share_accelerator_with_torch: JAX allocates on demand, up to its share)
+SHARES_ACCELERATOR_WITH_TORCH = ("finetune", "dreambooth", "eval-plan", "supervise", "discriminate", "fvd")
 HELP_FLAGS = ("-h", "--help", "help")
 ERRORS_NOTE = "Errors you can fix print one line and exit 2; A2A_TRACEBACK=1 adds the Python traceback."
 
@@ -173,7 +174,7 @@ def run(argv: list[str]) -> int:
             print(verb_help(verb))
             return 0
         if verb in SHARES_ACCELERATOR_WITH_TORCH:
-            os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+            share_accelerator_with_torch()
         result = _load(VERBS[verb].run)(overrides)
     except UserError as e:  # bad values, unknown names, missing / corrupt files, NaN, refused resume
         if os.environ.get("A2A_TRACEBACK"):

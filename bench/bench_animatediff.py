@@ -33,7 +33,9 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")  # torch shares the GPU with JAX
+from a2a_jax import share_accelerator_with_torch  # noqa: E402
+
+share_accelerator_with_torch()  # before JAX starts: torch shares the GPU
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
@@ -162,6 +164,15 @@ def run_cell(unet_variant, indomain, small_text_dim, latent, frames, batch, dtyp
     return step, unet_s, small_s, dl, tflops
 
 
+def pair_program_gb(small, text_dim: int, latent: int) -> float:
+    """GB of temporary buffers XLA's memory analysis gives the in-domain pair program at B = 1."""
+    x = jax.ShapeDtypeStruct((1, small.num_frames, latent, latent, 4), jnp.float32)
+    cond = {"frame": jax.ShapeDtypeStruct((1, latent, latent, 4), jnp.float32),
+            "text": jax.ShapeDtypeStruct((1, 77, text_dim), jnp.float32)}
+    compiled = jax.jit(small.pair_fn).lower(x, jax.ShapeDtypeStruct((1,), jnp.int32), cond).compile()
+    return compiled.memory_analysis().temp_size_in_bytes / 1e9
+
+
 def make_indomain(tiny: bool, latent: int, frames: int):
     cfg = load_config(IndomainTrainConfig, "indomain_tiny" if tiny else "indomain")
     mcfg = dataclasses.replace(cfg.model, latent_size=latent, frames=frames, max_text_len=max(cfg.model.max_text_len, 77))
@@ -220,7 +231,8 @@ def main() -> None:
             e1 = torch.randn(2 * frames, 77, args.text_dim, device=device, dtype=dtype)
             flops = unet_flops(ad1, x1, torch.full((1,), 500, device=device, dtype=torch.int32), {"embeds": e1})
             print(f"latent {latent}: {flops / 1e12 / (2 * frames):.4g} TFLOP per frame-eval, in-domain "
-                  f"{n_small / 1e6:.2f}M params", flush=True)
+                  f"{n_small / 1e6:.2f}M params, its pair program {pair_program_gb(small, small_text_dim, latent):.2f} "
+                  "GB of temporaries at B = 1", flush=True)
             for v in variants:
                 mode, graphs = VARIANTS[v]
                 model = torch.compile(unet, mode=mode, dynamic=False) if mode else unet

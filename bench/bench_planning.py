@@ -27,7 +27,9 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+from a2a_jax import share_accelerator_with_torch  # noqa: E402
+
+share_accelerator_with_torch()  # before JAX starts: torch shares the GPU
 
 import jax  # noqa: E402
 import numpy as np  # noqa: E402

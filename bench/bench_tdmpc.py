@@ -35,7 +35,9 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")  # torch shares the GPU with JAX
+from a2a_jax import share_accelerator_with_torch  # noqa: E402
+
+share_accelerator_with_torch()  # before JAX starts: torch shares the GPU
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
@@ -184,6 +186,8 @@ def main() -> None:
         for n in envs:
             over = dict(n_envs=n, eval_episodes=30 if not args.tiny else 4,
                         reward=dataclasses.replace(base.reward, source="ground_truth" if source is None else "tadpole",
+                                                   composition=dataclasses.replace(base.reward.composition, mode=reward)
+                                                   if source is not None else base.reward.composition,
                                                    frames=dataclasses.replace(base.reward.frames, height=frame, width=frame)))
             cfg = dataclasses.replace(base, **over)
             rate, eval_s = time_loop(cfg, task, source, args.rounds)

@@ -3,7 +3,7 @@
 # internet) into sets under .whl/, so that each `device` call carries only the sets it needs within
 # the 64 MiB limit (gpu.sh installs every set that came), and the GL loader debs into .gl/.
 #   bash bench/fetch_gpu_wheels.sh
-# Sets (MiB): .whl/jax 7 (flax, optax, orbax and their needs: every stage), .whl/sim 26 (MuJoCo,
+# Sets (MiB): .whl/jax 7 (flax, optax, orbax and their needs: every stage), .whl/sim 27 (MuJoCo,
 # MJX, metaworld), .whl/torch 8 (diffusers, peft), .whl/dmc 22 (dm_control, lxml),
 # .whl/tensorstore 21 (orbax's store; the image has one: carry it only if the image's fails).
 # Trimmed: mujoco's experimental/ and C headers, dm_control's locomotion/manipulation/composer/
@@ -26,7 +26,7 @@ fetch jax flax==0.12.8 optax==0.2.9 orbax-checkpoint==0.12.13 chex==0.1.92 trees
   etils==1.15.0 humanize==4.17.0 msgpack==1.2.4 simplejson==4.3.0 aiofiles==25.1.0 toolz==1.2.0 \
   tensorboardx==2.6.5 protobuf==7.37.0 psutil==7.2.2 prometheus-client==0.27.0 \
   importlib-resources==7.1.0 zipp==4.1.2 fsspec==2026.9.0 rich==15.0.0 markdown-it-py mdurl pygments imageio
-fetch sim mujoco==3.17.0 mujoco-mjx==3.17.0 metaworld==3.1.1 gymnasium farama-notifications importlib-metadata \
+fetch sim mujoco==3.17.0 mujoco-mjx==3.17.0 trimesh==5.2.5 metaworld==3.1.1 gymnasium farama-notifications importlib-metadata \
   glfw pyopengl
 fetch torch diffusers==0.43.0 peft==0.22.0
 fetch dmc dm-control==1.0.50 dm-env dm-tree lxml==6.2.1

@@ -113,7 +113,7 @@ def test_missing_or_mismatched_checkpoint_gives_clear_errors(tmp_path):
 
 def test_i3d_refuses_short_or_wrongly_sized_videos():
     model = I3D(TINY)
-    params = jax.eval_shape(lambda k: init_i3d_params(model, k), jax.random.key(0))
+    params = init_i3d_params(model, jax.random.key(0))
     with pytest.raises(ValueError, match="at least 9 frames"):
         jax.eval_shape(model.apply, {"params": params}, jnp.zeros((1, 8, 32, 32, 3)))
     with pytest.raises(ValueError, match=r"\(B, T, 32, 32, 3\)"):

@@ -193,7 +193,9 @@ def test_a2a_fvd_writes_the_paper_table_strips_and_resumes(fvd_setup, monkeypatc
                 v = table["fvd"][kind][method][s]
                 assert np.isfinite(v) and v > 0, (kind, method, s, v)
     md = (out / "fvd.md").read_text()
-    assert "| FVD with Free-form Generation (MetaWorld) | in-domain-only | vanilla | ipa |" in md
+    header = next(line for line in md.splitlines() if "FVD with Free-form Generation" in line)
+    assert [c.strip() for c in header.strip("|").split("|")] == [
+        "FVD with Free-form Generation (MetaWorld)", "in-domain-only", "vanilla", "ipa"]
     assert "| Seen " in md and "| Unseen " in md and "FVD with Continued Denoising" in md
     assert (out / "fvd.csv").read_text().splitlines()[0] == "kind,set,in-domain-only,vanilla,ipa"
     from imageio.v2 import imread

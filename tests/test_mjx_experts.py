@@ -1,6 +1,6 @@
 """The JAX experts succeed in MJX as metaworld's experts do on CPU MuJoCo from the same initial
-states, and the env flags bad input. CI runs two tasks on 10 envs for 150 steps (both experts
-finish within about 95); ``pytest -m slow`` runs the other twelve on 30 envs for metaworld's
+states, and the env flags bad input. CI runs one task on 10 envs for 150 steps (its expert
+finishes within about 95); ``pytest -m slow`` runs the other thirteen on 30 envs for metaworld's
 whole 500-step episode, where one flipped episode is 3.3 points, inside the 5-point tolerance.
 
 Two-sided: MJX may be neither worse nor better than metaworld beyond chance. The episodes are
@@ -19,7 +19,7 @@ from a2a_jax.report import paired_success_p as paired_p
 
 N_SEEDS, STEPS = 10, 150  # CI tasks
 SLOW_SEEDS = 30  # other tasks, whole episodes
-CI_TASKS = ("drawer-open", "window-open")
+CI_TASKS = ("drawer-open",)
 ALPHA = 0.01  # two-sided significance of a success-rate difference
 
 

@@ -43,6 +43,7 @@ JOBS = [Job("c", square, (3,), after=("a", "b")), Job("a", square, (1,), group="
 
 @pytest.mark.parametrize("workers", [1, 2])
 def test_jobs_run_after_their_dependencies_and_report_back(workers):
+    flags = os.environ.get("XLA_FLAGS")
     order, results, lines = _run(JOBS, workers)
     assert order[-1] == "c" and sorted(order) == ["a", "b", "c"]
     assert {k: v[0] for k, v in results.items()} == {"a": 1, "b": 4, "c": 9}
@@ -55,7 +56,7 @@ def test_jobs_run_after_their_dependencies_and_report_back(workers):
         shares = worker_cores(2)
         assert all(v[3] in shares for v in results.values())
         assert all((SINGLE_THREAD_FLAGS in v[2]) == (len(shares[0]) == 1) for v in results.values())
-        assert SINGLE_THREAD_FLAGS not in os.environ.get("XLA_FLAGS", "")  # the parent's own flags kept
+        assert os.environ.get("XLA_FLAGS") == flags  # the parent's own flags kept
 
 
 def test_a_jobs_user_error_names_the_job_and_other_failures_carry_the_traceback():

@@ -177,9 +177,23 @@ class I3D(nn.Module):
 
 
 def init_i3d_params(model: I3D, key: jax.Array) -> Any:
-    """Random parameters (shapes only matter: real ones come from ``ports.i3d.load_i3d``)."""
+    """Random parameters (shapes are what matter: real ones come from ``ports.i3d.load_i3d``),
+    drawn on the host from the shapes alone (``jax.eval_shape``), seeded by ``key``: conv kernels
+    He-normal (std sqrt(2 / fan_in)), biases zero, FrozenBatchNorm the identity. ``model.init``
+    runs a forward pass, which compiles for 1-2 min on a CPU, eager or jitted, and so would ~100
+    separate JAX draws."""
     r = model.config.resolution
-    return model.init(key, jnp.zeros((1, MIN_FRAMES, r, r, 3)))["params"]  # eager: jit of the init compiles for minutes
+    shapes = jax.eval_shape(lambda k: model.init(k, jnp.zeros((1, MIN_FRAMES, r, r, 3)))["params"], key)
+    rng = np.random.default_rng(np.asarray(jax.random.key_data(key)).ravel().tolist())
+
+    def draw(path, leaf):
+        if path[-1].key == "kernel":
+            value = rng.standard_normal(leaf.shape) * math.sqrt(2.0 / math.prod(leaf.shape[:-1]))
+        else:
+            value = np.full(leaf.shape, 1.0 if path[-1].key in ("scale", "var") else 0.0)
+        return jnp.asarray(value, leaf.dtype)
+
+    return jax.tree_util.tree_map_with_path(draw, shapes)
 
 
 # ------------------------------------------------------------------------------ preprocessing

@@ -548,8 +548,8 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     """Every stage (module docstring) as jobs over ``cfg.workers`` processes
     (:mod:`a2a_jax.workers`); prints and returns ``{"plan": table, "scores": ..., "markdown": str}``."""
     from a2a_jax.data.loaders import Demos
-    from a2a_jax.eval.plan import finished_cells
-    from a2a_jax.eval.plan_tables import aggregate, markdown, merge_rows, read_rows, write_rows, write_tables
+    from a2a_jax.eval.plan import resumed_cells
+    from a2a_jax.eval.plan_tables import aggregate, markdown, merge_rows, write_rows, write_tables
     from a2a_jax.progress import Progress
 
     validate(cfg)
@@ -572,10 +572,7 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
         st.mark(False)
     pc = plan_config(cfg, plan_methods(cfg, prior_path, out), out)
     results = pathlib.Path(pc.out_dir) / "results.jsonl"
-    rows = read_rows(results)
-    kept = finished_cells(pc, rows)
-    if kept:
-        say(f"[eval-plan] resume: keeping {len(kept)} finished (method, task) cells of {results}")
+    rows, kept = resumed_cells(pc, say)
     cells = [(m, t) for m in cfg.methods for t in cfg.tasks if (METHODS[m], t) not in kept]
     score_dir = out / "eval" / "scores"
     scores = {m: json.loads((score_dir / f"{m}.json").read_text()) for m in cfg.methods if (score_dir / f"{m}.json").is_file()}

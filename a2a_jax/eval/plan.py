@@ -367,16 +367,24 @@ def finished_cells(cfg: EvalPlanConfig, rows: Sequence[dict]) -> set[tuple[str, 
             if sum(r["method"] == m.name and r["task"] == t for r in rows) >= n}
 
 
+def resumed_cells(cfg: EvalPlanConfig, log: Callable[[str], None]) -> tuple[list[dict], set[tuple[str, str]]]:
+    """The rows of ``cfg.out_dir``'s results.jsonl and, with ``cfg.resume``, the cells they finish
+    (said in ``log``); a run plans only the others."""
+    path = pathlib.Path(cfg.out_dir) / "results.jsonl"
+    rows = read_rows(path)
+    done = finished_cells(cfg, rows) if cfg.resume else set()
+    if done:
+        log(f"[eval-plan] resume: keeping {len(done)} finished (method, task) cells of {path}")
+    return rows, done
+
+
 def evaluate(cfg: EvalPlanConfig, log: Callable[[str], None] = print) -> dict:
     """Runs every method on every task (see the module docstring); returns the merged table."""
     cells = PlanCells(cfg)
     out = pathlib.Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    own = read_rows(out / "results.jsonl")
+    own, done = resumed_cells(cfg, log)
     rows = merge_rows(*[read_rows(p) for p in cfg.merge], own)
-    done = finished_cells(cfg, own) if cfg.resume else set()
-    if done:
-        log(f"[eval-plan] resume: keeping {len(done)} finished (method, task) cells of {out / 'results.jsonl'}")
     progress = Progress("eval-plan", len(cfg.methods) * len(cfg.tasks), start=len(done), unit="tasks", emit=log)
     for method in cfg.methods:
         for task in [t for t in cfg.tasks if (method.name, t) not in done]:
