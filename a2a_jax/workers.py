@@ -59,6 +59,11 @@ def worker_cores(workers: int) -> list[list[int]]:
 SINGLE_THREAD_FLAGS = "--xla_cpu_multi_thread_eigen=false"  # XLA_FLAGS of a worker with one core
 
 
+def single_thread_xla_flags(flags: str | None) -> str:
+    """``flags`` (an XLA_FLAGS value, or None) with XLA's Eigen threads turned off."""
+    return f"{flags or ''} {SINGLE_THREAD_FLAGS}".strip()
+
+
 def _die_with_parent() -> None:
     try:  # Linux: SIGKILL this worker when its parent dies, however it dies
         import ctypes
@@ -116,7 +121,7 @@ def run_jobs(jobs: Sequence[Job], workers: int, on_done: Callable[[Job, Any], No
     cores = worker_cores(workers)
     saved = os.environ.get("XLA_FLAGS")
     if all(len(c) == 1 for c in cores):
-        os.environ["XLA_FLAGS"] = f"{saved or ''} {SINGLE_THREAD_FLAGS}".strip()
+        os.environ["XLA_FLAGS"] = single_thread_xla_flags(saved)
     try:
         for i in range(workers):
             inboxes.append(ctx.Queue())

@@ -27,6 +27,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 from bench_prior import corpus_rate, train_rate  # noqa: E402  (bench/ is on sys.path: this script's folder)
+from timing import seconds_per_call  # noqa: E402
 
 import a2a_jax  # noqa: E402,F401
 from a2a_jax.config import load_config  # noqa: E402
@@ -52,12 +53,9 @@ def plans_per_s(cfg: MiniatureConfig, root: str, repeats: int) -> list[list[str]
     for method in evalcfg.methods:
         planner = build_planner(evalcfg, method, None, cfg.seen_tasks[0], n, load_method(evalcfg, method), None, None)
         t0 = time.perf_counter()
-        planner.plan(None, frames, jax.random.key(0))
+        jax.block_until_ready(planner.plan(None, frames, jax.random.key(0)))
         compile_s = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        for i in range(repeats):
-            planner.plan(None, frames, jax.random.key(i + 1))
-        per = (time.perf_counter() - t0) / repeats
+        per = seconds_per_call(lambda: planner.plan(None, frames, jax.random.key(1)), repeats, warmup=False)
         rows.append([method.name, str(n), f"{px}x{cfg.render.width}", str(cfg.planning.ddim_steps),
                      f"{compile_s:.1f}", f"{1 / per:.2f}", f"{n / per:.1f}"])
     return rows

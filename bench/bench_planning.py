@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
@@ -34,6 +33,7 @@ share_accelerator_with_torch()  # before JAX starts: torch shares the GPU
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from timing import seconds_per_call  # noqa: E402
 
 from a2a_jax.composition import CompositionConfig  # noqa: E402
 from a2a_jax.diffusion import make_schedule  # noqa: E402
@@ -75,16 +75,12 @@ def planner_for(n_envs: int, ad: AnimateDiff, small, text_dim: int, ddim: int, d
 
 
 def time_plans(planner: VideoPlanner, n_envs: int, px: int, repeats: int, sync) -> float:
-    """Seconds per ``plan`` call (after one warm-up call)."""
+    """Seconds per ``plan`` call (after one warm-up call, whose plan's shape is checked)."""
     frames = np.random.default_rng(0).integers(0, 256, (n_envs, px, px, 3), dtype=np.uint8)
-    planner.plan(None, frames, jax.random.key(0))
-    sync()
-    t0 = time.perf_counter()
-    for i in range(repeats):
-        plan = planner.plan(None, frames, jax.random.key(i))
-    sync()
+    plan = planner.plan(None, frames, jax.random.key(0))
     assert plan.shape[:2] == (n_envs, planner.plan_frames)
-    return (time.perf_counter() - t0) / repeats
+    sync()
+    return seconds_per_call(lambda: planner.plan(None, frames, jax.random.key(1)), repeats, sync, warmup=False)
 
 
 def main() -> None:

@@ -45,7 +45,6 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from timing import seconds_per_call  # noqa: E402
 
-import a2a_jax  # noqa: E402,F401  (XLA flags, MUJOCO_GL, compile cache)
 from a2a_jax.composition import CompositionConfig, sharded_score_model  # noqa: E402
 from a2a_jax.config import load_config  # noqa: E402
 from a2a_jax.data.latents import synthetic_clips  # noqa: E402

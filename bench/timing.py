@@ -10,8 +10,9 @@ import jax
 
 def seconds_per_call(fn: Callable[[], Any], repeats: int, sync: Callable[[], None] = lambda: None,
                      best: bool = False, warmup: bool = True) -> float:
-    """Seconds per call of ``fn`` after one warm-up call (``warmup=False``: the caller made it); JAX results are blocked on and ``sync``
-    (a device's queue, e.g. ``torch.cuda.synchronize``) is called before each clock read.
+    """Seconds per call of ``fn`` after one warm-up call (``warmup=False``: the caller made it).
+    JAX results are blocked on, and ``sync`` (a device's queue, e.g. ``torch.cuda.synchronize``)
+    is called before each clock read.
 
     ``best=False``: the mean of ``repeats`` back-to-back calls (an accelerator's queue stays
     full). ``best=True``: the fastest of ``repeats`` calls timed one by one, for a shared CPU

@@ -11,12 +11,12 @@ def _pin_xdist_worker() -> None:
     name, count = os.environ.get("PYTEST_XDIST_WORKER"), os.environ.get("PYTEST_XDIST_WORKER_COUNT")
     if not name or not count:
         return
-    from a2a_jax.workers import SINGLE_THREAD_FLAGS, worker_cores
+    from a2a_jax.workers import single_thread_xla_flags, worker_cores
 
     cores = worker_cores(int(count))[int(name.removeprefix("gw")) % int(count)]
     os.sched_setaffinity(0, cores)
     if len(cores) == 1:
-        os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {SINGLE_THREAD_FLAGS}".strip()
+        os.environ["XLA_FLAGS"] = single_thread_xla_flags(os.environ.get("XLA_FLAGS"))
 
 
 _pin_xdist_worker()
