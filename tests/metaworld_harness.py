@@ -21,10 +21,10 @@ from ports.metaworld_ref import (
 )
 
 
-def make_env(task: str):
-    """The MJX env of ``task`` (these harnesses test the MJX port; the C backend's own test is
-    test_metaworld_host.py)."""
-    return make_any_env(MetaWorldConfig(task=task, physics=PhysicsConfig(backend="mjx")))
+def make_env(task: str, **physics):
+    """The MJX env of ``task``, ``physics`` overriding ``PhysicsConfig`` fields (these harnesses
+    test the MJX port; the C backend's own test is test_metaworld_host.py)."""
+    return make_any_env(MetaWorldConfig(task=task, physics=PhysicsConfig(backend="mjx", **physics)))
 
 
 def reference_rollout(task: str, seed: int, steps: int):

@@ -1,7 +1,8 @@
 """The JAX experts succeed in MJX as metaworld's experts do on CPU MuJoCo from the same initial
 states, and the env flags bad input. CI runs one task on 10 envs for 150 steps (its expert
 finishes within about 95); ``pytest -m slow`` runs the other thirteen on 30 envs for metaworld's
-whole 500-step episode, where one flipped episode is 3.3 points, inside the 5-point tolerance.
+whole 500-step episode, where one flipped episode is 3.3 points, inside the 5-point tolerance,
+and all fourteen again with the faster contact cap (``max_contact_points=8``) as their physics.
 
 Two-sided: MJX may be neither worse nor better than metaworld beyond chance. The episodes are
 paired (same initial states), so the test is exact McNemar: of the pairs where exactly one side
@@ -23,14 +24,19 @@ CI_TASKS = ("drawer-open",)
 ALPHA = 0.01  # two-sided significance of a success-rate difference
 
 
+PHYSICS = {"default": {}, "contact-cap-8": {"max_contact_points": 8}}  # PhysicsConfig overrides
+
+
 def _params():
-    return [t if t in CI_TASKS else pytest.param(t, marks=pytest.mark.slow) for t in task_names()]
+    return [pytest.param(t, p, id=f"{t}-{p}", marks=() if t in CI_TASKS and p == "default" else pytest.mark.slow)
+            for p in PHYSICS for t in task_names()]
 
 
-@pytest.mark.parametrize("task", _params())
-def test_mjx_expert_success_matches_reference(task, record_property):
-    env = make_env(task)
-    n_envs, steps = (N_SEEDS, STEPS) if task in CI_TASKS else (SLOW_SEEDS, env.max_path_length)
+@pytest.mark.parametrize("task, physics", _params())
+def test_mjx_expert_success_matches_reference(task, physics, record_property):
+    env = make_env(task, **PHYSICS[physics])
+    ci = task in CI_TASKS and physics == "default"
+    n_envs, steps = (N_SEEDS, STEPS) if ci else (SLOW_SEEDS, env.max_path_length)
     state = env.reset(jax.random.PRNGKey(0), n_envs)
     _, trace = rollout(env, expert_policy(task), state, steps)
     first = first_success(trace["success"])
