@@ -27,16 +27,19 @@ ALPHA = 0.01  # two-sided significance of a success-rate difference
 PHYSICS = {"default": {}, "contact-cap-8": {"max_contact_points": 8}}  # PhysicsConfig overrides
 
 
+def _in_ci(task: str, physics: str) -> bool:
+    return task in CI_TASKS and physics == "default"
+
+
 def _params():
-    return [pytest.param(t, p, id=f"{t}-{p}", marks=() if t in CI_TASKS and p == "default" else pytest.mark.slow)
+    return [pytest.param(t, p, id=f"{t}-{p}", marks=() if _in_ci(t, p) else pytest.mark.slow)
             for p in PHYSICS for t in task_names()]
 
 
 @pytest.mark.parametrize("task, physics", _params())
 def test_mjx_expert_success_matches_reference(task, physics, record_property):
     env = make_env(task, **PHYSICS[physics])
-    ci = task in CI_TASKS and physics == "default"
-    n_envs, steps = (N_SEEDS, STEPS) if ci else (SLOW_SEEDS, env.max_path_length)
+    n_envs, steps = (N_SEEDS, STEPS) if _in_ci(task, physics) else (SLOW_SEEDS, env.max_path_length)
     state = env.reset(jax.random.PRNGKey(0), n_envs)
     _, trace = rollout(env, expert_policy(task), state, steps)
     first = first_success(trace["success"])
