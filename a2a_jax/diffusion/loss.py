@@ -13,6 +13,13 @@ from a2a_jax.diffusion.schedule import NoiseSchedule
 PREDICTIONS = ("epsilon", "v_prediction")  # what a network outputs (diffusers' prediction_type names)
 
 
+def draw_noise(key: jax.Array, schedule: NoiseSchedule, shape: tuple[int, ...]) -> tuple[jax.Array, jax.Array]:
+    """(t (B,) int32 ~ U{0, ..., T−1}, ε ~ N(0, 1) float32 of ``shape``) for a batch of ``shape[0]`` clips."""
+    k_t, k_noise = jax.random.split(key)
+    return (jax.random.randint(k_t, (shape[0],), 0, schedule.num_train_timesteps),
+            jax.random.normal(k_noise, shape, jnp.float32))
+
+
 def diffusion_loss(
     net_fn: Callable[[jax.Array, jax.Array, Any], jax.Array],
     schedule: NoiseSchedule,
@@ -23,9 +30,25 @@ def diffusion_loss(
     min_snr_gamma: float | None = None,
     prediction: str = "epsilon",
 ) -> jax.Array:
-    """E_{t, ε} ||y − f_θ(x_t, t | cond)||², t ~ U{0, ..., T−1}, mean over all elements. Scalar float32.
-    ``net_fn`` is the network's raw output; its target y is ε (``prediction="epsilon"``) or
-    v = sqrt(ᾱ_t) ε − sqrt(1 − ᾱ_t) x0 (``"v_prediction"``).
+    """E_{t, ε} ||y − f_θ(x_t, t | cond)||², t and ε from :func:`draw_noise`; see :func:`denoising_loss`."""
+    t, noise = draw_noise(key, schedule, x0.shape)
+    return denoising_loss(net_fn, schedule, x0, cond, t, noise, min_snr_gamma=min_snr_gamma, prediction=prediction)
+
+
+def denoising_loss(
+    net_fn: Callable[[jax.Array, jax.Array, Any], jax.Array],
+    schedule: NoiseSchedule,
+    x0: jax.Array,
+    cond: Any,
+    t: jax.Array,
+    noise: jax.Array,
+    *,
+    min_snr_gamma: float | None = None,
+    prediction: str = "epsilon",
+) -> jax.Array:
+    """||y − f_θ(x_t, t | cond)||² at the given timesteps t (B,) and noise ε (x0's shape), mean over
+    all elements. Scalar float32. ``net_fn`` is the network's raw output; its target y is ε
+    (``prediction="epsilon"``) or v = sqrt(ᾱ_t) ε − sqrt(1 − ᾱ_t) x0 (``"v_prediction"``).
 
     ``min_snr_gamma`` weights each sample by min(SNR_t, γ) / SNR_t for ε and min(SNR_t, γ) /
     (SNR_t + 1) for v (Hang et al. 2023: both the x0-loss weight min(SNR_t, γ)), as the official
@@ -33,9 +56,6 @@ def diffusion_loss(
     """
     if prediction not in PREDICTIONS:
         raise ValueError(f"prediction must be one of {PREDICTIONS}, got {prediction!r}")
-    k_t, k_noise = jax.random.split(key)
-    t = jax.random.randint(k_t, (x0.shape[0],), 0, schedule.num_train_timesteps)
-    noise = jax.random.normal(k_noise, x0.shape, jnp.float32)
     x0 = x0.astype(jnp.float32)
     x_t = add_noise(schedule, x0, noise, t)
     target = noise if prediction == "epsilon" else velocity(schedule, x0, noise, t)

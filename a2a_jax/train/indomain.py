@@ -44,7 +44,7 @@ from jax.sharding import NamedSharding
 
 from a2a_jax.config import ConfigError, load_cli_config, load_config, setting
 from a2a_jax.data.latents import LATENT_RGB, LatentClips, load_latent_cache, save_latent_cache, synthetic_clips
-from a2a_jax.diffusion.loss import diffusion_loss
+from a2a_jax.diffusion.loss import denoising_loss, draw_noise
 from a2a_jax.diffusion.sampling import SamplerConfig, sample
 from a2a_jax.diffusion.schedule import NoiseSchedule, ScheduleConfig, schedule_from_config
 from a2a_jax.errors import MissingFileError
@@ -109,6 +109,7 @@ class IndomainTrainConfig:
     data: DataConfig = DataConfig()
     steps: int = setting(60000, min=1)  # optimizer steps in all (a resumed run continues to this step)
     batch_size: int = setting(16, min=1)  # clips per step (split over devices)
+    microbatches: int = setting(1, min=1)  # sequential parts of a step's batch per device (gradient accumulation: memory / n)
     text_drop_prob: float = setting(0.1, min=0, max=1)  # unconditional clips' share (classifier-free guidance)
     min_snr_gamma: float | None = setting(5.0, min=0)  # min-SNR loss weight gamma (AVDC); null: plain L2
     precision: str = setting("float32", choices=tuple(PRECISIONS))  # compute dtype (parameters stay float32)
@@ -220,7 +221,7 @@ def init_state(key: jax.Array, *, model: IndomainUNet, optim: OptimConfig, text_
 
 @functools.partial(
     jax.jit,
-    static_argnames=("model", "optim", "batch_size", "text_drop_prob", "min_snr_gamma", "batch_sharding"),
+    static_argnames=("model", "optim", "batch_size", "text_drop_prob", "min_snr_gamma", "batch_sharding", "microbatches"),
     donate_argnums=0,
 )
 def train_step(
@@ -236,22 +237,40 @@ def train_step(
     text_drop_prob: float,
     min_snr_gamma: float | None,
     batch_sharding: NamedSharding | None = None,
+    microbatches: int = 1,
 ) -> tuple[TrainState, dict[str, jax.Array]]:
     """One AdamW update on a batch drawn from (latents, text) with ``fold_in(key(seed), step)``.
-    ``batch_sharding`` splits the drawn batch over devices (data parallel; params replicated)."""
+    ``batch_sharding`` splits the drawn batch over devices (data parallel; params replicated).
+    ``microbatches`` > 1 computes the batch's gradient in that many sequential parts (a
+    ``lax.scan``: activation memory / n) and averages them; the timesteps and noise of part i
+    are drawn for the whole batch first, so the update does not depend on n (up to summation order)."""
     k_idx, k_drop, k_loss = jax.random.split(jax.random.fold_in(jax.random.key(seed), state.step), 3)
     idx = jax.random.randint(k_idx, (batch_size,), 0, latents.shape[0])
     clips, txt = latents[idx], text[idx]
     if batch_sharding is not None:
         clips, txt = jax.lax.with_sharding_constraint((clips, txt), batch_sharding)
     keep = jax.random.uniform(k_drop, (batch_size,)) >= text_drop_prob
-    cond = {"frame": clips[:, 0], "text": txt * keep[:, None, None]}
+    txt = txt * keep[:, None, None]
 
-    def loss_fn(params):
-        return diffusion_loss(net_fn(model, params), schedule, clips[:, 1:], cond, k_loss, min_snr_gamma=min_snr_gamma,
-                              prediction=model.config.prediction)
+    t, noise = draw_noise(k_loss, schedule, clips[:, 1:].shape)
 
-    loss, grads = jax.value_and_grad(loss_fn)(state.params)
+    def loss_fn(params, part):
+        clips, txt, t, noise = part
+        return denoising_loss(net_fn(model, params), schedule, clips[:, 1:], {"frame": clips[:, 0], "text": txt}, t,
+                              noise, min_snr_gamma=min_snr_gamma, prediction=model.config.prediction)
+
+    batch = (clips, txt, t, noise)
+    if microbatches == 1:
+        loss, grads = jax.value_and_grad(loss_fn)(state.params, batch)
+    else:  # part i = clips i, i + n, i + 2n, ...: each part spans every device's share of the batch
+        parts = jax.tree.map(lambda a: jnp.swapaxes(a.reshape(batch_size // microbatches, microbatches, *a.shape[1:]), 0, 1),
+                             batch)
+
+        def accumulate(total, part):
+            return jax.tree.map(jnp.add, total, jax.value_and_grad(loss_fn)(state.params, part)), None
+
+        zero = (jnp.zeros((), jnp.float32), jax.tree.map(jnp.zeros_like, state.params))
+        loss, grads = jax.tree.map(lambda a: a / microbatches, jax.lax.scan(accumulate, zero, parts)[0])
     updates, opt_state = make_optimizer(optim).update(grads, state.opt_state, state.params)
     params = optax.apply_updates(state.params, updates)
     ema = jax.lax.cond(
