@@ -50,6 +50,7 @@ from a2a_jax.report import markdown_table  # noqa: E402
 from a2a_jax.train.indomain import IndomainTrainConfig  # noqa: E402
 from ports.animatediff import DTYPES, AnimateDiff, AnimateDiffConfig, animatediff_score_model, unet_pair  # noqa: E402
 from ports.dlpack import jax_to_torch, torch_to_jax  # noqa: E402
+from ports.tiny_checkpoints import ADAPTER_V152, SD15_UNET  # noqa: E402
 
 VARIANTS = {  # name -> (torch.compile mode or "", our CUDA graph)
     "eager": ("", False),
@@ -59,16 +60,6 @@ VARIANTS = {  # name -> (torch.compile mode or "", our CUDA graph)
     "autotune-graph": ("max-autotune-no-cudagraphs", True),
 }
 
-SD15_UNET = dict(
-    sample_size=64, in_channels=4, out_channels=4, layers_per_block=2, block_out_channels=(320, 640, 1280, 1280),
-    down_block_types=("CrossAttnDownBlock2D",) * 3 + ("DownBlock2D",),
-    up_block_types=("UpBlock2D",) + ("CrossAttnUpBlock2D",) * 3,
-    cross_attention_dim=768, attention_head_dim=8, norm_num_groups=32,
-)
-ADAPTER_V152 = dict(
-    block_out_channels=(320, 640, 1280, 1280), motion_layers_per_block=2, motion_mid_block_layers_per_block=1,
-    motion_num_attention_heads=8, motion_norm_num_groups=32, motion_max_seq_length=32, use_motion_mid_block=True,
-)
 TINY_UNET = dict(
     sample_size=8, block_out_channels=(32, 64), layers_per_block=2, cross_attention_dim=32, attention_head_dim=8,
     down_block_types=("CrossAttnDownBlock2D", "DownBlock2D"), up_block_types=("UpBlock2D", "CrossAttnUpBlock2D"),

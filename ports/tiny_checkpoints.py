@@ -77,6 +77,31 @@ def _randomise_zero_init(module: torch.nn.Module, generator: torch.Generator, st
                 p.copy_(torch.randn(p.shape, generator=generator) * std)
 
 
+SIZES = ("tiny", "paper")
+
+# The public repositories' own configs (size="paper"): SD 1.5's UNet, VAE and CLIP ViT-L/14 text
+# encoder, and the motion adapters (v1-5-2 keeps a motion mid block, v1-5-3 has none).
+SD15_UNET = dict(
+    sample_size=64, in_channels=4, out_channels=4, layers_per_block=2, block_out_channels=(320, 640, 1280, 1280),
+    down_block_types=("CrossAttnDownBlock2D",) * 3 + ("DownBlock2D",),
+    up_block_types=("UpBlock2D",) + ("CrossAttnUpBlock2D",) * 3,
+    cross_attention_dim=768, attention_head_dim=8, norm_num_groups=32,
+)
+SD15_VAE = dict(
+    in_channels=3, out_channels=3, block_out_channels=(128, 256, 512, 512), down_block_types=("DownEncoderBlock2D",) * 4,
+    up_block_types=("UpDecoderBlock2D",) * 4, layers_per_block=2, latent_channels=4, norm_num_groups=32, sample_size=512,
+)
+CLIP_L14_TEXT = dict(hidden_size=768, intermediate_size=3072, num_hidden_layers=12, num_attention_heads=12,
+                     max_position_embeddings=77, vocab_size=49408, hidden_act="quick_gelu", projection_dim=768)
+ADAPTER_V152 = dict(
+    block_out_channels=(320, 640, 1280, 1280), motion_layers_per_block=2, motion_mid_block_layers_per_block=1,
+    motion_num_attention_heads=8, motion_norm_num_groups=32, motion_max_seq_length=32, use_motion_mid_block=True,
+)
+ADAPTER_V153 = {**ADAPTER_V152, "use_motion_mid_block": False}
+MOTION_LORA_RANK = {"tiny": 4, "paper": 128}  # animatediff-motion-lora-v1-5-3: rank 128
+LCM_LORA_RANK = {"tiny": 4, "paper": 64}
+
+
 @dataclasses.dataclass
 class _TinyParts:
     unet: object
@@ -88,13 +113,24 @@ class _TinyParts:
     unet_kw: dict
 
 
-def _tiny_parts(seed: int, channels: tuple[int, int], adapter: dict | None, vae_factor: int) -> _TinyParts:
+def _tiny_parts(seed: int, channels: tuple[int, int], adapter: dict | None, vae_factor: int, size: str = "tiny") -> _TinyParts:
     """UNet2D (block channels ``channels``), MotionAdapter, VAE (downsampling ``vae_factor``), a 2-layer
-    CLIP text model of width 32 with the real tokenizer, and SD 1.5's own DDIM scheduler config."""
+    CLIP text model of width 32 with the real tokenizer, and SD 1.5's own DDIM scheduler config.
+    ``size="paper"``: SD 1.5's UNet, VAE (factor 8) and CLIP ViT-L/14 text encoder at their
+    published configs with the motion adapter ``adapter`` (random weights; ``channels`` and
+    ``vae_factor`` unused), built on the default torch device."""
     from diffusers import AutoencoderKL, DDIMScheduler, MotionAdapter, UNet2DConditionModel
     from transformers import CLIPTextConfig, CLIPTextModel
 
     torch.manual_seed(seed)
+    scheduler = DDIMScheduler(beta_start=0.00085, beta_end=0.012, beta_schedule="scaled_linear", clip_sample=False,
+                              set_alpha_to_one=False, steps_offset=1)  # SD 1.5's own scheduler config
+    if size == "paper":
+        unet_kw = {k: SD15_UNET[k] for k in ("block_out_channels", "layers_per_block", "cross_attention_dim",
+                                            "attention_head_dim", "norm_num_groups")}
+        return _TinyParts(UNet2DConditionModel(**SD15_UNET), MotionAdapter(**(adapter or ADAPTER_V153)),
+                          AutoencoderKL(**SD15_VAE), CLIPTextModel(CLIPTextConfig(**CLIP_L14_TEXT)), scheduler,
+                          clip_bpe_tokenizer(), unet_kw)
     width = 32
     unet_kw = dict(block_out_channels=channels, layers_per_block=2, cross_attention_dim=width, attention_head_dim=8,
                    norm_num_groups=32)
@@ -110,9 +146,13 @@ def _tiny_parts(seed: int, channels: tuple[int, int], adapter: dict | None, vae_
                         sample_size=16)
     text = CLIPTextModel(CLIPTextConfig(hidden_size=width, intermediate_size=64, num_hidden_layers=2,
                                         num_attention_heads=4, vocab_size=49408, max_position_embeddings=77))
-    scheduler = DDIMScheduler(beta_start=0.00085, beta_end=0.012, beta_schedule="scaled_linear", clip_sample=False,
-                              set_alpha_to_one=False, steps_offset=1)  # SD 1.5's own scheduler config
     return _TinyParts(unet, motion, vae, text, scheduler, clip_bpe_tokenizer(), unet_kw)
+
+
+def _half(*modules) -> None:
+    """Paper-size weights are written in float16 (half the bytes; the loaders cast to their dtype)."""
+    for m in modules:
+        m.to(torch.float16)
 
 
 def _save_sd(parts: _TinyParts, folder: pathlib.Path) -> str:
@@ -125,11 +165,16 @@ def _save_sd(parts: _TinyParts, folder: pathlib.Path) -> str:
 
 
 def _save_sparsectrl(parts: _TinyParts, folder: pathlib.Path, generator: torch.Generator) -> str:
+    """SparseCtrl RGB (VAE latents + mask in, the simplified condition embedding) over ``parts``' UNet widths."""
     from diffusers import SparseControlNetModel
 
-    net = SparseControlNetModel(down_block_types=("CrossAttnDownBlockMotion", "DownBlockMotion"), conditioning_channels=4,
-                                use_simplified_condition_embedding=True, motion_num_attention_heads=4, **parts.unet_kw)
-    _randomise_zero_init(net, generator)
+    paper = parts.unet_kw["block_out_channels"] == SD15_UNET["block_out_channels"]
+    blocks = ("CrossAttnDownBlockMotion",) * 3 + ("DownBlockMotion",) if paper else ("CrossAttnDownBlockMotion", "DownBlockMotion")
+    net = SparseControlNetModel(down_block_types=blocks, conditioning_channels=4, use_simplified_condition_embedding=True,
+                                motion_num_attention_heads=8 if paper else 4, **parts.unet_kw)
+    _randomise_zero_init(net, generator, std=0.005 if paper else 0.05)
+    if paper:
+        _half(net)
     net.save_pretrained(folder)
     return str(folder)
 
@@ -219,31 +264,47 @@ def _relocate(cfg: AnimateDiffConfig, root: pathlib.Path) -> dict[str, str]:
     return {**paths, "scheduler": cfg.scheduler}
 
 
-def build_paper_checkpoints(root: str | os.PathLike, *, seed: int = 0, vae_factor: int = 2) -> dict[str, dict[str, str]]:
-    """Writes tiny random stand-ins of every public checkpoint of both stacks under ``root`` in the
-    public layout (module docstring); returns ``{"animatediff": fields, "animatelcm": fields}``:
-    each stack's AnimateDiffConfig path fields pointing into ``root``, and its scheduler."""
+def build_paper_checkpoints(root: str | os.PathLike, *, seed: int = 0, vae_factor: int = 2,
+                            size: str = "tiny") -> dict[str, dict[str, str]]:
+    """Writes random stand-ins of every public checkpoint of both stacks under ``root`` in the public
+    layout (module docstring); returns ``{"animatediff": fields, "animatelcm": fields}``: each
+    stack's AnimateDiffConfig path fields pointing into ``root``, and its scheduler.
+
+    ``size="tiny"``: CPU-sized models (UNet channels (32, 64), VAE factor ``vae_factor``, rank-4
+    LoRAs). ``size="paper"``: the published configs (SD 1.5 UNet / VAE / CLIP ViT-L/14, motion
+    adapter v1-5-3, SparseCtrl RGB, the motion LoRA at rank 128, AnimateLCM's adapter and a rank-64
+    LoRA), weights in float16, built on the default torch device (``with torch.device("cuda"):``
+    builds them on a GPU in seconds)."""
     from safetensors.torch import save_file
 
+    if size not in SIZES:
+        raise ValueError(f"size must be one of {SIZES}, got {size!r}")
+    paper = size == "paper"
     root = pathlib.Path(root)
     gen = torch.Generator().manual_seed(seed)
-    sd = _tiny_parts(seed, (32, 64), None, vae_factor)
+    lora_std = 0.01 if paper else 0.1
+    sd = _tiny_parts(seed, (32, 64), ADAPTER_V153 if paper else None, vae_factor, size)
+    if paper:
+        _half(sd.unet, sd.adapter, sd.vae, sd.text)
     _save_sd(sd, root / "stable-diffusion-v1-5")
     _write_public_tokenizer(root / "stable-diffusion-v1-5" / "tokenizer")
     sd.adapter.save_pretrained(root / "animatediff-motion-adapter-v1-5-3")
     _save_sparsectrl(sd, root / "animatediff-sparsectrl-rgb", gen)
     motion_lora = {}
-    for name, (down, up) in _spatial_lora(sd.unet, gen).items():
+    for name, (down, up) in _spatial_lora(sd.unet, gen, MOTION_LORA_RANK[size], lora_std).items():
         motion_lora.update(zip(motion_lora_keys(name), (down.contiguous(), up.contiguous())))
     (root / "animatediff-motion-lora-v1-5-3").mkdir(parents=True, exist_ok=True)
     save_file(motion_lora, root / "animatediff-motion-lora-v1-5-3" / "diffusion_pytorch_model.safetensors")
+    del sd
 
-    lcm = _tiny_parts(seed + 1, (32, 64), None, vae_factor)  # epiCRealism: another SD 1.5 finetune
+    lcm = _tiny_parts(seed + 1, (32, 64), ADAPTER_V152 if paper else None, vae_factor, size)  # epiCRealism: another SD 1.5 finetune
+    if paper:
+        _half(lcm.unet, lcm.adapter, lcm.vae, lcm.text)
     _save_sd(lcm, root / "epiCRealism")
     _write_public_tokenizer(root / "epiCRealism" / "tokenizer")
     lcm.adapter.save_pretrained(root / "AnimateLCM")
     kohya = {}
-    for name, (down, up) in _spatial_lora(lcm.unet, gen, convs=True).items():
+    for name, (down, up) in _spatial_lora(lcm.unet, gen, LCM_LORA_RANK[size], lora_std, convs=True).items():
         kohya.update(zip(kohya_lora_keys(name), (down.contiguous(), up.contiguous(), torch.tensor(float(down.shape[0])))))
     save_file(kohya, root / "AnimateLCM" / "AnimateLCM_sd15_t2v_lora.safetensors")
     return {"animatediff": _relocate(ANIMATEDIFF, root), "animatelcm": _relocate(ANIMATELCM, root)}
