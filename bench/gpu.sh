@@ -48,7 +48,7 @@ run_stage() {
     dmc) stage dmc python3 bench/dmc_step.py --envs "${ENVS:-1,64,1024,4096}" --steps 100 \
            --physics "" "max_geom_pairs=8 max_contact_points=16"
          stage dmc-dog python3 bench/dmc_step.py --task dmc-dog-walk --envs "${ENVS:-1,64,1024,4096}" --steps 100 --physics "" ;;
-    memory) stage memory python3 bench/indomain_memory.py --paper --precision bfloat16 ${MEM_ARGS:---batches 1,15} ;;
+    memory) stage memory python3 bench/indomain_memory.py --paper --precision bfloat16 ${MEM_ARGS:---microbatches 1,4 --batches 1,15} ;;
     indomain) stage indomain python3 bench/bench_indomain.py --paper --precision bfloat16 --steps 10 --sample-batches 1,16 ;;
     animatediff) stage animatediff python3 bench/bench_animatediff.py ${AD_ARGS:-} ;;
     adaptation) stage adaptation python3 bench/bench_adaptation.py ${ADAPT_ARGS:-} ;;
@@ -56,8 +56,9 @@ run_stage() {
     tdmpc) stage tdmpc python3 bench/bench_tdmpc.py ${TDMPC_ARGS:-} ;;
     fvd) stage fvd python3 bench/bench_fvd.py ;;
     prior) train_prior ;;
+    tables) stage tables python3 bench/paper_tables.py --size paper ${TABLES_ARGS:-} ;;
     collect) stage collect python3 bench/bench_collect.py --paper ;;
-    *) echo "unknown stage $1 (env envparts dmc memory indomain animatediff adaptation planning tdmpc fvd collect prior)"; return 2 ;;
+    *) echo "unknown stage $1 (env envparts dmc memory indomain animatediff adaptation planning tdmpc fvd collect prior tables)"; return 2 ;;
   esac
 }
 

@@ -84,28 +84,15 @@ def test_every_table_config_has_the_papers_rows_and_tasks():
 
 @pytest.fixture(scope="module")
 def public_layout(tmp_path_factory):
-    """A working folder as a user has it after downloading the public checkpoints and training:
-    ``checkpoints/<public repo>`` (tiny stand-ins in the published layout and LoRA formats) and the
-    runs the paper configs name (an in-domain run, a finetuned motion adapter, a DreamBooth LoRA)."""
-    import shutil
-
+    """A working folder as a user has it after downloading the public checkpoints and training
+    (``ports.public_layout``: tiny stand-ins in the published layouts and LoRA formats, the runs
+    the paper configs name, two expert demos, an IDM, the rewards' text embeddings)."""
     pytest.importorskip("diffusers")
     pytest.importorskip("peft")
     pytest.importorskip("torch").set_num_threads(1)
-    from a2a_jax.train.indomain import IndomainTrainConfig, train
-    from ports.tiny_checkpoints import build_paper_checkpoints
+    from ports.public_layout import build_public_layout
 
-    root = tmp_path_factory.mktemp("work")
-    build_paper_checkpoints(root / "checkpoints", vae_factor=8)  # SD's factor: 64 px frames -> 8x8 latents
-    train(load_config(IndomainTrainConfig, "indomain_tiny", [f"out_dir={root / 'runs/indomain'}", "steps=1",
-                                                             "model.frames=8", "model.latent_size=8", "sample_every=0",
-                                                             "log_every=1"]))
-    shutil.copytree(root / "runs/indomain", root / "runs/indomain_suboptimal")
-    shutil.copytree(root / "checkpoints/animatediff-motion-adapter-v1-5-3", root / "runs/finetune/motion_adapter")
-    (root / "runs/dreambooth/lora").mkdir(parents=True)
-    shutil.copy(root / "checkpoints/animatediff-motion-lora-v1-5-3/diffusion_pytorch_model.safetensors",
-                root / "runs/dreambooth/lora/pytorch_lora_weights.safetensors")
-    return root
+    return build_public_layout(tmp_path_factory.mktemp("work"))
 
 
 @pytest.mark.parametrize("table", TABLES)
@@ -146,62 +133,13 @@ def test_paper_config_loads_its_models_from_the_public_layout(table, public_layo
 
 # --------------------------------------------------------------------- a step of every table
 
-# every table at a dry run's size, by overrides only: the stacks at 8x8 latents in float32 (64 px
-# frames through the tiny VAE's factor 8), the table's first task, one seed / rollout, 2 sampler
-# steps; TD-MPC one round of 8 agent steps (random actions) and one update; FVD 2 videos per set
-REWARD = ["reward.large.latent_size=8", "reward.large.dtype=float32", "reward.frames.height=64", "reward.frames.width=64",
-          "reward.indomain_dir=runs/indomain", "reward.indomain_text=text.npz"]
-SMALL = {
-    "planning": ["large_overrides.latent_size=8", "large_overrides.dtype=float32", "seeds=[0]", "rollouts=1",
-                 "max_steps=1", "sampler.num_steps=2", "render.height=64", "render.width=64", "render.fast=true"],
-    "supervision": [*REWARD, "seeds=[1]", "physics.backend=mujoco", "tdmpc.iterations=1", "tdmpc.num_samples=8",
-                    "tdmpc.num_elites=2", "tdmpc.horizon=2", "tdmpc.batch_size=4", "tdmpc.seed_steps=8",
-                    "tdmpc.enc_dim=16", "tdmpc.mlp_dim=16", "tdmpc.latent_dim=8", "episode_length=8", "train_steps=8",
-                    "eval_every=8", "eval_episodes=1", "gif_episodes=1", "gif_size=32"],
-    "fvd": ["large_overrides.latent_size=8", "large_overrides.dtype=float32", "seen_tasks=[door-close]",
-            "unseen_tasks=[drawer-close]", "videos=2", "batch_size=2", "sampler.num_steps=2", "continued.num_steps=2",
-            "i3d.random_init=true", "i3d.checkpoint=''", "i3d.model.resolution=32", "i3d.model.width_divisor=16",
-            "i3d.model.num_classes=16", "i3d.batch_size=2", "strip_videos=1"],
-    "discrimination": [*REWARD, "context_windows=[8]", "strides=[4]", "noise_levels=[700]", "repeats=1",
-                       "video_steps=12"],
-}
-VERBS = {"planning": "eval-plan", "supervision": "supervise", "fvd": "fvd", "discrimination": "discriminate"}
-
-
-@pytest.fixture(scope="module")
-def dry_layout(public_layout):
-    """The public layout plus what the tables read besides models: one expert demo of a seen and an
-    unseen task (64 px; FVD's real clips, the IDM's data), an IDM run trained on them for a step,
-    and ``text.npz``: the in-domain prompts' text embeddings for the rewards (the in-domain run,
-    trained on synthetic clips, has no cache of its own)."""
-    import numpy as np
-
-    from a2a_jax.data.collect import CollectConfig, PolicySpec, collect
-    from a2a_jax.data.latents import LatentClips, save_latent_cache
-    from a2a_jax.planning.codec import standin_text
-    from a2a_jax.planning.train_idm import IDMTrainConfig, train_idm
-    from a2a_jax.prompts import prompts_for
-    from a2a_jax.train.indomain import IndomainTrainConfig
-    from ports.render import RenderConfig
-
-    demos = public_layout / "outputs/demos/fvd"
-    collect(CollectConfig(out=str(demos), tasks=("door-close", "drawer-close"), policies=(PolicySpec("expert", 1.0, 1),),
-                          batch_size=1, max_steps=150, render=RenderConfig(height=64, width=64, fast=True)),
-            log=lambda s: None)
-    train_idm(load_config(IDMTrainConfig, "idm_tiny", [f"data.path={demos}", f"out_dir={public_layout / 'runs/idm'}",
-                                                        "epochs=1", "batch_size=128"]))
-    prompts = [prompts_for(t).in_domain for t in ("door-close", "door-open", "dmc-humanoid-walk", "dmc-dog-walk")]
-    run = load_config(IndomainTrainConfig, public_layout / "runs/indomain/config.yaml")
-    text = standin_text(prompts, run.data.synthetic_text_len, run.model.text_dim)  # what the run trained with
-    latents = np.zeros((len(prompts), 1, 1, 1, run.model.latent_channels), np.float32)
-    save_latent_cache(public_layout / "text.npz", LatentClips(latents, text, tuple(prompts)))
-    return public_layout
-
 
 @pytest.mark.parametrize("table", TABLES)
-def test_paper_table_takes_a_step_from_the_public_layout(table, dry_layout, tmp_path, monkeypatch):
+def test_paper_table_takes_a_step_from_the_public_layout(table, public_layout, tmp_path, monkeypatch):
     """Every table's config through its own verb (the CLI, in process) from the public layout, made
-    small by overrides only (:data:`SMALL`): each of its methods (supervision / discrimination: the
+    small by overrides only (``ports.public_layout.table_overrides``: the stacks at 8x8 latents in
+    float32, 64 px frames, one seed / rollout, 2 sampler steps; TD-MPC one round of 8 agent steps
+    and one update; FVD 2 videos per set): each of its methods (supervision / discrimination: the
     table's mode, IPA) takes a step and the verb writes the table's outputs."""
     import json
 
@@ -209,13 +147,14 @@ def test_paper_table_takes_a_step_from_the_public_layout(table, dry_layout, tmp_
     import numpy as np
 
     from a2a_jax import cli
+    from ports.public_layout import VERBS, table_overrides
 
-    monkeypatch.chdir(dry_layout)
+    monkeypatch.chdir(public_layout)
     cfg = _config(table)
     family, out = table.split("_")[0], tmp_path / "out"
     task = [f"tasks=[{cfg.tasks[0]}]"] if hasattr(cfg, "tasks") else []
     where = f"out={out / 'grid.md'}" if family == "discrimination" else f"out_dir={out}"
-    assert cli.run([VERBS[family], f"config=paper/{table}", *SMALL[family], *task, where]) == 0
+    assert cli.run([VERBS[family], f"config=paper/{table}", *table_overrides(family, "tiny"), *task, where]) == 0
     names = [m.name for m in getattr(cfg, "methods", ())]
     if family == "planning":
         rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
