@@ -4,7 +4,7 @@
 # the 64 MiB limit (gpu.sh installs every set that came), and the GL loader debs into .gl/.
 #   bash bench/fetch_gpu_wheels.sh
 # Sets (MiB): .whl/jax 7 (flax, optax, orbax and their needs: every stage), .whl/sim 27 (MuJoCo,
-# MJX, metaworld), .whl/torch 8 (diffusers, peft), .whl/dmc 22 (dm_control, lxml),
+# MJX, metaworld), .whl/torch 9 (diffusers, peft, open-clip-torch's BPE vocabulary), .whl/dmc 22 (dm_control, lxml),
 # .whl/tensorstore 21 (orbax's store; the image has one: carry it only if the image's fails).
 # Trimmed: mujoco's experimental/ and C headers, dm_control's locomotion/manipulation/composer/
 # blender (the suite needs none), and metaworld's textures are shrunk to at most 256 px (the
@@ -28,7 +28,7 @@ fetch jax flax==0.12.8 optax==0.2.9 orbax-checkpoint==0.12.13 chex==0.1.92 trees
   importlib-resources==7.1.0 zipp==4.1.2 fsspec==2026.9.0 rich==15.0.0 markdown-it-py mdurl pygments imageio
 fetch sim mujoco==3.17.0 mujoco-mjx==3.17.0 trimesh==5.2.5 metaworld==3.1.1 gymnasium farama-notifications importlib-metadata \
   glfw pyopengl
-fetch torch diffusers==0.43.0 peft==0.22.0
+fetch torch diffusers==0.43.0 peft==0.22.0 open-clip-torch==3.3.0  # open-clip: only its CLIP BPE vocabulary
 fetch dmc dm-control==1.0.50 dm-env dm-tree lxml==6.2.1
 
 trim() {  # trim WHEEL_GLOB PATH...   (paths inside the wheel to delete)

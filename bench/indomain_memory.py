@@ -41,7 +41,11 @@ def _measure(name: str, fn, args: tuple, device, run: bool = True) -> tuple:
     """(name, argument, output, temp, code GiB, compile s, peak GiB after one run) of jit(fn)(*args)."""
     print(f"=== compiling {name}", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
-    compiled = jax.jit(fn).lower(*args).compile()
+    try:
+        compiled = jax.jit(fn).lower(*args).compile()
+    except Exception as e:  # XLA refusing a program too large for the device is a result too
+        print(f"=== {name} did not compile: {str(e).splitlines()[0][:200]}", file=sys.stderr, flush=True)
+        return (name, *[float("nan")] * 4, time.perf_counter() - t0, float("inf"))
     compile_s = time.perf_counter() - t0
     mem = compiled.memory_analysis()
     sizes = [getattr(mem, f, float("nan")) / GIB for f in

@@ -150,9 +150,10 @@ def _tiny_parts(seed: int, channels: tuple[int, int], adapter: dict | None, vae_
 
 
 def _half(*modules) -> None:
-    """Paper-size weights are written in float16 (half the bytes; the loaders cast to their dtype)."""
+    """Paper-size weights are written from the CPU in float16 (half the bytes; the loaders cast to
+    their dtype), wherever they were built."""
     for m in modules:
-        m.to(torch.float16)
+        m.to("cpu", torch.float16)
 
 
 def _save_sd(parts: _TinyParts, folder: pathlib.Path) -> str:
