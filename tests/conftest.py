@@ -7,11 +7,11 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 def _pin_xdist_worker() -> None:
     """Under ``pytest -n N``: pin this worker to its share of the cores before JAX starts, and with
-    one core turn XLA's Eigen threads off, as the quickstart's workers do (a2a_jax.workers)."""
+    one core turn XLA's Eigen threads off, as the quickstart's workers do (a2a_jax.grid)."""
     name, count = os.environ.get("PYTEST_XDIST_WORKER"), os.environ.get("PYTEST_XDIST_WORKER_COUNT")
     if not name or not count:
         return
-    from a2a_jax.workers import single_thread_xla_flags, worker_cores
+    from a2a_jax.grid import single_thread_xla_flags, worker_cores
 
     cores = worker_cores(int(count))[int(name.removeprefix("gw")) % int(count)]
     os.sched_setaffinity(0, cores)

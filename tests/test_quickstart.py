@@ -16,6 +16,7 @@ from a2a_jax.config import load_config
 from a2a_jax.errors import UserError
 from a2a_jax.eval import miniature
 from a2a_jax.eval.miniature import METHODS, MiniatureConfig, run_miniature
+from a2a_jax.grid import GridConfig
 from a2a_jax.prior import PriorConfig, init_prior, save_prior
 from a2a_jax.train.indomain import IndomainTrainConfig
 from ports.render import RenderConfig
@@ -34,7 +35,7 @@ def tiny_config(out_dir, prior, indomain="indomain_tiny") -> MiniatureConfig:
         planning=miniature.PlanningConfig(seeds=(0,), rollouts=4, max_steps=3, actions_per_plan=2, ddim_steps=2),  # 4 envs
         scores=miniature.ScoresConfig(seeds=(0, 1), episodes=1, clips=2,
                                       continued=miniature.ContinuedConfig(num_steps=2)),
-        workers=2, out_dir=str(out_dir))  # two worker processes, as on a 2-core CPU
+        ray=GridConfig(workers=2), out_dir=str(out_dir))  # two Ray workers, as on a 2-core CPU
 
 
 @pytest.fixture(scope="module")

@@ -47,9 +47,9 @@ from a2a_jax.errors import UserError
 from a2a_jax.eval.generate import ContinuedConfig
 from a2a_jax.eval.plan import EvalPlanConfig, PlanMethod
 from a2a_jax.eval.plan_tables import mean_std_cell, sample_std
+from a2a_jax.grid import Cell, GridConfig, run_grid
 from a2a_jax.report import markdown_table
 from a2a_jax.runs import atomic_write_text
-from a2a_jax.workers import Job, run_jobs, worker_count
 from ports.render import RenderConfig
 
 # the table's method rows: label -> composition mode (paper Table "Visual Planning on MetaWorld")
@@ -110,7 +110,7 @@ class MiniatureConfig:
     methods: tuple[str, ...] = setting(tuple(METHODS), choices=tuple(METHODS))  # table rows
     planning: PlanningConfig = PlanningConfig()
     scores: ScoresConfig = ScoresConfig()
-    workers: int = setting(0, min=0)  # processes sharing the stages and cells (0: a CPU's cores up to 4, else 1)
+    ray: GridConfig = GridConfig()  # the stages and cells over Ray workers (a2a_jax.grid; default: a CPU's cores up to 4, 1 on an accelerator)
     out_dir: str = "outputs/quickstart"  # every stage's folder, table.md
 
     @property
@@ -290,25 +290,15 @@ def plan_config(cfg: MiniatureConfig, methods: Sequence[PlanMethod], out: pathli
                           out_dir=str(out / "eval" / "plan"))
 
 
-_CELLS: list = []  # this process's [(EvalPlanConfig, PlanCells)]: one runner, kept across its cells
-
-
-def _plan_cells(pc: EvalPlanConfig):
-    """This process's cell runner of ``pc`` (its loaded models and compiled sampler kept across cells)."""
-    from a2a_jax.eval.plan import PlanCells
-
-    if not _CELLS or _CELLS[0][0] != pc:
-        _CELLS[:] = [(pc, PlanCells(pc))]
-    return _CELLS[0][1]
-
-
 def job_plan(cfg: MiniatureConfig, prior: str, mode: str, task: str, log) -> list[dict]:
     """One (method, task) cell of closed-loop planning (``a2a eval-plan``'s): its rollout rows;
     writes its GIF and the GIF's PNG strip."""
+    from a2a_jax.eval.plan import cell_runner
+
     out = pathlib.Path(cfg.out_dir)
     method = plan_method(cfg, prior, mode)
     pc = plan_config(cfg, (method,), out)  # its own checks only: other methods' models may not exist yet
-    rows, _ = _plan_cells(pc).run(method, task, log)
+    rows, _ = cell_runner(pc).run(method, task, log)
     strip_png(pathlib.Path(pc.out_dir) / "gifs" / method.name / f"{task}.gif")
     return rows
 
@@ -530,27 +520,29 @@ def method_needs(cfg: MiniatureConfig, mode: str) -> tuple[str, ...]:
     return ("idm",) + (("indomain",) if comp.uses_small else ()) + (("prior_finetuned",) if mode == "finetune" else ())
 
 
-def miniature_jobs(cfg: MiniatureConfig, prior: str, todo_stages: Sequence[str], todo_cells: Sequence[tuple[str, str]],
-                   todo_scores: Sequence[str]) -> list[Job]:
-    """The jobs of what is left: stage folders, planning cells (mode, task), score methods."""
-    stage_jobs = {"demos": Job("demos", job_demos, (cfg,)),
-                  "indomain": Job("indomain", job_indomain, (cfg, prior), ("demos",)),
-                  "idm": Job("idm", job_idm, (cfg,), ("demos",)),
-                  "prior_finetuned": Job("prior_finetuned", job_finetune, (cfg, prior), ("demos",))}
-    return ([stage_jobs[s] for s in todo_stages]
-            + [Job(f"plan {mode} {task}", job_plan, (cfg, prior, mode, task), method_needs(cfg, mode), f"plan {mode}")
+def miniature_cells(cfg: MiniatureConfig, prior: str, todo_stages: Sequence[str],
+                    todo_cells: Sequence[tuple[str, str]], todo_scores: Sequence[str]) -> list[Cell]:
+    """The grid of what is left: stage folders (key ``(folder,)``), planning cells ``("plan", mode,
+    task)``, score methods ``("scores", mode)``, each after the stages it reads."""
+    demos = (("demos",),)
+    stage_cells = {"demos": Cell(("demos",), job_demos, (cfg,)),
+                   "indomain": Cell(("indomain",), job_indomain, (cfg, prior), demos),
+                   "idm": Cell(("idm",), job_idm, (cfg,), demos),
+                   "prior_finetuned": Cell(("prior_finetuned",), job_finetune, (cfg, prior), demos)}
+    needs = lambda mode: tuple((s,) for s in method_needs(cfg, mode))
+    return ([stage_cells[s] for s in todo_stages]
+            + [Cell(("plan", mode, task), job_plan, (cfg, prior, mode, task), needs(mode), f"plan {mode}")
                for mode, task in todo_cells]
-            + [Job(f"scores {mode}", job_scores, (cfg, prior, mode), method_needs(cfg, mode), f"scores {mode}")
+            + [Cell(("scores", mode), job_scores, (cfg, prior, mode), needs(mode), f"scores {mode}")
                for mode in todo_scores])
 
 
 def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.partial(print, flush=True)) -> dict:
-    """Every stage (module docstring) as jobs over ``cfg.workers`` processes
-    (:mod:`a2a_jax.workers`); prints and returns ``{"plan": table, "scores": ..., "markdown": str}``."""
+    """Every stage (module docstring) as one grid of cells over ``cfg.ray``'s workers
+    (:mod:`a2a_jax.grid`); prints and returns ``{"plan": table, "scores": ..., "markdown": str}``."""
     from a2a_jax.data.loaders import Demos
-    from a2a_jax.eval.plan import resumed_cells
-    from a2a_jax.eval.plan_tables import aggregate, markdown, merge_rows, write_rows, write_tables
-    from a2a_jax.progress import Progress
+    from a2a_jax.eval.plan import release_cell_runner, resumed_cells
+    from a2a_jax.eval.plan_tables import aggregate, grid_order, markdown, merge_rows, write_rows, write_tables
 
     validate(cfg)
     t0 = time.perf_counter()
@@ -578,30 +570,29 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     scores = {m: json.loads((score_dir / f"{m}.json").read_text()) for m in cfg.methods if (score_dir / f"{m}.json").is_file()}
     if scores:
         say(f"reusing the scores of {len(scores)} method(s) in {score_dir}")
-    jobs = miniature_jobs(cfg, prior_path, todo_stages, cells, [m for m in cfg.methods if m not in scores])
-    workers = worker_count(cfg.workers)
-    progress = Progress("quickstart", len(jobs), unit="jobs", emit=log)
-    if jobs:
-        progress.phase(f"{len(jobs)} jobs on {workers} worker process(es): {', '.join(todo_stages) or 'no stage'}, "
-                       f"{len(cells)} planning cells, {len(jobs) - len(todo_stages) - len(cells)} score methods")
-    order = {METHODS[m]: i for i, m in enumerate(cfg.methods)}
-    task_order = {t: i for i, t in enumerate(cfg.tasks)}
+    grid = miniature_cells(cfg, prior_path, todo_stages, cells, [m for m in cfg.methods if m not in scores])
+    if grid:
+        say(f"to do: {', '.join(todo_stages) or 'no stage'}, {len(cells)} planning cells, "
+            f"{len(grid) - len(todo_stages) - len(cells)} score methods")
+    names = [METHODS[m] for m in cfg.methods]
 
-    def on_done(job: Job, result) -> None:
+    def on_done(cell: Cell, result) -> dict:
         nonlocal rows
-        if job.name in stages:
-            stages[job.name].mark(True)
-        elif job.fn is job_plan:  # rows in the table's order (methods, then tasks), whichever cell ends first
-            rows = sorted(merge_rows(rows, result), key=lambda r: (order.get(r["method"], len(order)),
-                                                                   task_order.get(r["task"], len(task_order))))
+        if cell.key[0] in stages:
+            stages[cell.key[0]].mark(True)
+        elif cell.key[0] == "plan":  # rows in the table's order (methods, then tasks), whichever cell ends first
+            rows = grid_order(merge_rows(rows, result), names, cfg.tasks)
             write_rows(results, rows)
-        else:  # job_scores(cfg, prior, mode)
-            scores[job.args[2]] = result
-            atomic_write_text(score_dir / f"{job.args[2]}.json", json.dumps(result))
-        extra = {"succeeded": f"{sum(r['success'] for r in result)}/{len(result)}"} if job.fn is job_plan else {}
-        progress.update(progress.done + 1, force=True, what=job.name, **extra)
+            return {"succeeded": f"{sum(r['success'] for r in result)}/{len(result)}"}
+        else:  # ("scores", mode)
+            scores[cell.key[1]] = result
+            atomic_write_text(score_dir / f"{cell.key[1]}.json", json.dumps(result))
+        return {}
 
-    run_jobs(jobs, workers, on_done, say)
+    try:
+        run_grid(grid, cfg.ray, on_done, tag="quickstart", log=log)
+    finally:
+        release_cell_runner()  # the cells' models, where they ran in this process
     plan = aggregate(rows)
     write_tables(plan, pc.out_dir, lambda m: None if "\n" in m else say(m))
     scores = {METHODS[m]: scores[m] for m in cfg.methods}

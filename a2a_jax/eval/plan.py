@@ -45,11 +45,11 @@ from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
 from a2a_jax.envs.metaworld.tasks import task_names
 from a2a_jax.envs.wrappers import action_repeat
 from a2a_jax.errors import MissingFileError
-from a2a_jax.eval.plan_tables import aggregate, markdown, merge_rows, read_rows, write_rows, write_tables
+from a2a_jax.eval.plan_tables import aggregate, grid_order, markdown, merge_rows, read_rows, write_rows, write_tables
+from a2a_jax.grid import Cell, GridConfig, run_grid
 from a2a_jax.parallel import device_mesh
 from a2a_jax.planning.codec import CODECS, animatediff_codec, sharded_codec, standin_codec, text_embedder
 from a2a_jax.planning.planner import OraclePlanner, PlanModel, VideoPlanner, closed_loop, sharded_plan_model
-from a2a_jax.progress import Progress
 from a2a_jax.prompts import prompt_table, prompts_for
 from a2a_jax.stacks import (
     STACKS,
@@ -113,6 +113,9 @@ class EvalPlanConfig:
     merge: tuple[str, ...] = ()  # other results.jsonl files to fold into the table
     resume: bool = False  # keep the (method, task) cells already complete in out_dir/results.jsonl (same settings!)
     devices: int = setting(1, min=0)  # envs split over this many devices (0: all), one torch replica each
+    # the (method, task) cells over Ray workers (a2a_jax.grid, docs/cluster.md): e.g. ray.workers=2 on a 2-core
+    # CPU, ray.gpus_per_cell=1 (one worker per GPU), ray.address=HOST:6379 (a cluster); default: in this process
+    ray: GridConfig = GridConfig(workers=1)
 
 
 # --------------------------------------------------------------------------- checks (no env work)
@@ -313,18 +316,13 @@ def plan_gif(frames: np.ndarray, plans: np.ndarray) -> np.ndarray:
 class PlanCells:
     """Runs (method, task) cells of one config: the inverse dynamics model loaded at the first
     cell, the current method's models and compiled sampler kept for its next task (a new method
-    replaces them). :func:`evaluate` runs every cell through one; the miniature spreads cells over
-    worker processes, one each."""
+    replaces them). Each process runs its cells through one (:func:`cell_runner`)."""
 
     def __init__(self, cfg: EvalPlanConfig):
         validate(cfg)
         self.cfg, self.mesh = cfg, device_mesh(cfg.devices)
         self._idm_fn = None
         self._method, self._models, self._video = None, None, None
-
-    def compiled(self, method: PlanMethod) -> bool:
-        """Whether ``method``'s sampler is compiled here (a cell of it ran last)."""
-        return method == self._method and self._video is not None
 
     def run(self, method: PlanMethod, task: str, log: Callable[[str], None] = print) -> tuple[list[dict], int]:
         """One cell: ``(rows, agent steps run)``, a row per rollout; writes its GIF."""
@@ -378,24 +376,51 @@ def resumed_cells(cfg: EvalPlanConfig, log: Callable[[str], None]) -> tuple[list
     return rows, done
 
 
+_RUNNER: list = []  # this process's [(EvalPlanConfig, PlanCells)]: one runner, kept across its cells
+
+
+def cell_runner(cfg: EvalPlanConfig) -> PlanCells:
+    """This process's cell runner of ``cfg`` (its loaded models and compiled sampler kept across cells)."""
+    if not _RUNNER or _RUNNER[0][0] != cfg:
+        _RUNNER[:] = [(cfg, PlanCells(cfg))]
+    return _RUNNER[0][1]
+
+
+def release_cell_runner() -> None:
+    """Drops this process's cell runner (its models) once its grid is done."""
+    _RUNNER.clear()
+
+
+def plan_cell(cfg: EvalPlanConfig, method: PlanMethod, task: str, log: Callable[[str], None]) -> tuple[list[dict], int, float]:
+    """One (method, task) cell, wherever it runs: ``(rows, agent steps, seconds)``; writes its GIF."""
+    t0 = time.perf_counter()
+    rows, steps = cell_runner(cfg).run(method, task, log)
+    return rows, steps, time.perf_counter() - t0
+
+
 def evaluate(cfg: EvalPlanConfig, log: Callable[[str], None] = print) -> dict:
-    """Runs every method on every task (see the module docstring); returns the merged table."""
-    cells = PlanCells(cfg)
+    """Runs every method on every task (see the module docstring) as a grid of (method, task) cells
+    (:mod:`a2a_jax.grid`, ``cfg.ray``); the rows are written here as each cell ends. Returns the merged table."""
+    validate(cfg)
     out = pathlib.Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     own, done = resumed_cells(cfg, log)
     rows = merge_rows(*[read_rows(p) for p in cfg.merge], own)
-    progress = Progress("eval-plan", len(cfg.methods) * len(cfg.tasks), start=len(done), unit="tasks", emit=log)
-    for method in cfg.methods:
-        for task in [t for t in cfg.tasks if (method.name, t) not in done]:
-            progress.phase(f"planning {method.name} on {task}" + ("" if cells.compiled(method) else " (its first plan compiles)"))
-            t0 = time.perf_counter()
-            new, steps = cells.run(method, task, log)
-            rows = merge_rows(rows, new)
-            write_rows(out / "results.jsonl", rows)
-            progress.update(progress.done + 1, force=True, what=f"{method.name} {task}",
-                            succeeded=f"{sum(r['success'] for r in new)}/{len(new)}", steps=steps,
-                            seconds=round(time.perf_counter() - t0, 1))
+    cells = [Cell(("eval-plan", m.name, t), plan_cell, (cfg, m, t), group=m.name)
+             for m in cfg.methods for t in cfg.tasks if (m.name, t) not in done]
+    names = [m.name for m in cfg.methods]
+
+    def on_done(cell: Cell, result) -> dict:
+        nonlocal rows
+        new, steps, seconds = result
+        rows = grid_order(merge_rows(rows, new), names, cfg.tasks)  # whichever cell ends first
+        write_rows(out / "results.jsonl", rows)
+        return {"succeeded": f"{sum(r['success'] for r in new)}/{len(new)}", "steps": steps, "seconds": round(seconds, 1)}
+
+    try:
+        run_grid(cells, cfg.ray, on_done, tag="eval-plan", log=log, done_before=len(done))
+    finally:
+        release_cell_runner()  # this process's models (where cells ran here) go with the grid
     table = aggregate(rows)
     write_tables(table, out, log)
     log(markdown(table))

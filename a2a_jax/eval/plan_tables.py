@@ -39,6 +39,13 @@ def merge_rows(*row_lists: Iterable[dict]) -> list[dict]:
     return list(merged.values())
 
 
+def grid_order(rows: Sequence[dict], methods: Sequence[str], tasks: Sequence[str]) -> list[dict]:
+    """``rows`` in a grid's table order (its methods, then its tasks), whichever cell ended first;
+    rows of other methods or tasks (merged runs) first, as they were."""
+    m, t = {name: i for i, name in enumerate(methods)}, {name: i for i, name in enumerate(tasks)}
+    return sorted(rows, key=lambda r: (m.get(r["method"], -1), t.get(r["task"], -1)))
+
+
 def read_rows(path: str | pathlib.Path) -> list[dict]:
     """Rows of a ``results.jsonl`` (missing file: none)."""
     path = pathlib.Path(path)
