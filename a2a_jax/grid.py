@@ -245,7 +245,14 @@ def run_grid(cells: Sequence[Cell], cfg: GridConfig, on_done: Callable[[Cell, An
 
 def _run_on_ray(cells: list[Cell], cfg: GridConfig, finish: Callable, progress, log) -> None:
     import ray
-    from ray.exceptions import GetTimeoutError, ObjectLostError, RayActorError, RayTaskError, WorkerCrashedError
+    from ray.exceptions import (
+        GetTimeoutError,
+        NodeDiedError,
+        ObjectLostError,
+        RayActorError,
+        RayTaskError,
+        WorkerCrashedError,
+    )
 
     _check_feasible(cells, cfg)
     workers = auto_workers(cfg, len(cells))
@@ -305,7 +312,8 @@ def _run_on_ray(cells: list[Cell], cfg: GridConfig, finish: Callable, progress, 
             slot, cell = refs.pop(ref)
             try:
                 value = ray.get(ref, timeout=60)
-            except (RayActorError, WorkerCrashedError, ObjectLostError) as e:
+            except (RayActorError, WorkerCrashedError, NodeDiedError, ObjectLostError) as e:
+                ray.kill(slot.handle)  # dead, or unreachable: not used again
                 if slot in slots:
                     slots.remove(slot)
                 lost += 1

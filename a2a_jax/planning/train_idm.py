@@ -268,6 +268,24 @@ def load_idm(run_dir: str | pathlib.Path, step: int | None = None):
     return model, params, cfg
 
 
+def untrained_idm(cfg: IDMTrainConfig) -> pathlib.Path:
+    """An IDM run of ``cfg`` (conv encoder) at ``cfg.out_dir``: ``config.yaml`` + checkpoint 0 holding
+    its random initialisation, for tests and benchmarks (its actions are noise)."""
+    import yaml
+
+    from a2a_jax.config import to_dict
+
+    run_dir = pathlib.Path(cfg.out_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
+    mgr = checkpoint_manager(run_dir, cfg.keep_checkpoints)
+    mgr.save(0, args=ocp.args.StandardSave(initial_state(cfg, InverseDynamics(cfg.model),
+                                                         (cfg.model.conv.image_size,) * 2)))
+    mgr.wait_until_finished()
+    mgr.close()
+    return run_dir
+
+
 def idm_action_fn(model: InverseDynamics, params):
     """Jitted ``(frame, next_frame) uint8 (B, H, W, 3) -> action (B, 4)`` clipped to [-1, 1]."""
     return jax.jit(lambda f0, f1: jnp.clip(model.apply({"params": params}, f0, f1), -1.0, 1.0))

@@ -1,0 +1,128 @@
+"""Benchmark of the grid executor over Ray (a2a_jax.grid): Ray's start-up on this machine, its
+overhead per cell, and cells/s of a CPU-bound fake grid (each cell ``--cell-s`` seconds of
+numpy work) in this process, on 1 and 2 local Ray workers and on a simulated 2-node cluster
+(``ray.cluster_utils.Cluster``, one CPU per node); with ``--eval-plan`` also eval-plan's tiny grid
+(tests/test_grid.py's: the oracle and an untrained in-domain model on 2 tasks, 4 cells) in this
+process and on 2 local workers.
+
+    python bench/bench_grid.py                 # the table (a 2-core CPU: about 2 minutes)
+    python bench/bench_grid.py --eval-plan     # plus eval-plan's tiny grid
+    python bench/bench_grid.py --tiny          # seconds: a smoke run
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+
+import numpy as np  # noqa: E402
+
+from a2a_jax.grid import Cell, GridConfig, run_grid  # noqa: E402
+from a2a_jax.report import markdown_table  # noqa: E402
+
+
+def busy(seconds: float, log) -> float:
+    """``seconds`` of one core's numpy work (a cell that computes, not sleeps)."""
+    a, t0 = np.random.default_rng(0).standard_normal((64, 64)), time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        a = np.tanh(a @ a.T / 64)
+    return float(a[0, 0])
+
+
+def grid_seconds(cells: int, cell_s: float, cfg: GridConfig) -> float:
+    t0 = time.perf_counter()
+    run_grid([Cell(("busy", i), busy, (cell_s,)) for i in range(cells)], cfg, lambda c, r: None, log=lambda s: None)
+    return time.perf_counter() - t0
+
+
+def device() -> str:
+    name = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")), "CPU")
+    return f"{name}, {len(os.sched_getaffinity(0))} cores"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--cells", type=int, default=16)
+    ap.add_argument("--cell-s", type=float, default=2.0, help="seconds of work per fake cell")
+    ap.add_argument("--eval-plan", action="store_true", help="also eval-plan's tiny grid")
+    ap.add_argument("--tiny", action="store_true", help="a smoke run: 4 cells of 0.1 s, no cluster")
+    args = ap.parse_args()
+    if args.tiny:
+        args.cells, args.cell_s = 4, 0.1
+    import ray
+
+    rows = [["what", "cells", "seconds", "cells/s", "note"]]
+    t0 = time.perf_counter()
+    ray.init(address="local", num_cpus=len(os.sched_getaffinity(0)), include_dashboard=False, logging_level="ERROR",
+             log_to_driver=False)
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    start = time.perf_counter() - t0
+    rows.append(["ray.init (local)", "-", f"{start:.2f}", "-", "start-up of the local Ray"])
+    address = ray.get_runtime_context().gcs_address  # this local Ray named as a cluster: Ray even at 1 worker
+    one = grid_seconds(1, 0.0, GridConfig(address=address, workers=1))
+    rows.append(["1 empty cell, 1 worker", "1", f"{one:.2f}", "-", "a worker's start (its process) + one cell"])
+    n = 4 * args.cells
+    many = grid_seconds(n, 0.0, GridConfig(address=address, workers=1))
+    rows.append([f"{n} empty cells, 1 worker", str(n), f"{many:.2f}", f"{n / many:.1f}",
+                 f"overhead per cell {(many - one) / (n - 1) * 1e3:.1f} ms"])
+    here = grid_seconds(args.cells, args.cell_s, GridConfig(workers=1))
+    rows.append([f"busy cells ({args.cell_s:g} s), this process", str(args.cells), f"{here:.2f}",
+                 f"{args.cells / here:.2f}", "no Ray"])
+    for name, grid in (("1 local Ray worker", GridConfig(address=address, workers=1)),
+                       ("2 local Ray workers", GridConfig(workers=2))):  # 2: pinned to a core each
+        s = grid_seconds(args.cells, args.cell_s, grid)
+        rows.append([f"busy cells, {name}", str(args.cells), f"{s:.2f}", f"{args.cells / s:.2f}",
+                     f"{here / s:.2f}x this process"])
+    ray.shutdown()
+    if not args.tiny:
+        from ray.cluster_utils import Cluster
+
+        cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 0})
+        for _ in range(2):
+            cluster.add_node(num_cpus=1)
+        ray.init(address=cluster.address, logging_level="ERROR", log_to_driver=False)
+        ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+        s = grid_seconds(args.cells, args.cell_s, GridConfig(address=cluster.address))
+        rows.append(["busy cells, 2-node cluster (1 CPU each)", str(args.cells), f"{s:.2f}", f"{args.cells / s:.2f}",
+                     f"{here / s:.2f}x this process (simulated: one machine)"])
+        ray.shutdown()
+        cluster.shutdown()
+    if args.eval_plan:
+        rows += eval_plan_rows()
+    print(f"device: {device()}")
+    print(markdown_table(rows))
+
+
+def eval_plan_rows() -> list[list[str]]:
+    import dataclasses
+    import pathlib
+
+    import ray
+
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tests"))
+    from test_grid import tiny_eval_plan
+
+    from a2a_jax.eval.plan import evaluate
+
+    out = []
+    with tempfile.TemporaryDirectory() as root:
+        cfg = tiny_eval_plan(pathlib.Path(root))
+        cells = len(cfg.methods) * len(cfg.tasks)
+        for name, grid in (("this process", GridConfig(workers=1)), ("2 local Ray workers", GridConfig(workers=2))):
+            t0 = time.perf_counter()
+            evaluate(dataclasses.replace(cfg, ray=grid, out_dir=f"{root}/{grid.workers}"), log=lambda s: None)
+            s = time.perf_counter() - t0
+            out.append([f"eval-plan tiny grid, {name}", str(cells), f"{s:.2f}", f"{cells / s:.2f}",
+                        "Ray start-up included" if grid.workers > 1 else "compiles included"])
+        ray.shutdown()
+    return out
+
+
+if __name__ == "__main__":
+    main()
