@@ -2,7 +2,7 @@
 Ray: one laptop, one multi-GPU host or a cluster, with the same command (docs/cluster.md).
 
 A :class:`Cell` names a module-level function (Ray serializes it to the worker), its arguments,
-its key (``("eval-plan", method, task)``: unique, what logs call it), the cells it waits for and a
+its key (eval-plan's ``(method, task)``: unique in its grid, what logs call it), the cells it waits for and a
 ``group``: cells of one group go to the worker that ran the group last, which still holds its
 loaded models and compiled functions (a worker is a Ray actor, one process that runs many cells;
 module-level caches of the cell functions live on in it). Each worker asks Ray for a cell's
@@ -47,7 +47,7 @@ class GridConfig:
 
 @dataclasses.dataclass(frozen=True)
 class Cell:
-    key: tuple  # unique in the grid, e.g. ("eval-plan", method, task)
+    key: tuple  # unique in the grid, e.g. eval-plan's (method, task)
     fn: Callable[..., Any]  # module-level: fn(*args, log=line_sink) -> a result Ray can serialize
     args: tuple = ()
     after: tuple[tuple, ...] = ()  # keys of cells that must finish first (keys not in the grid count as done)

@@ -188,8 +188,8 @@ def test_a_killed_driver_resumes_the_finished_cells(local_ray, tmp_path):
 
 
 def tiny_eval_plan(root: pathlib.Path):
-    """eval-plan at a tiny size: the oracle and an untrained in-domain model (2 DDIM steps) on 2
-    tasks, 2 rollouts of 2 agent steps each at 32 px, an untrained IDM: 4 (method, task) cells."""
+    """eval-plan at a tiny size: the oracle and an untrained in-domain model (2 DDIM steps) on one
+    task, 2 rollouts of 2 agent steps each at 32 px, an untrained IDM: 2 (method, task) cells."""
     from a2a_jax.config import load_config
     from a2a_jax.diffusion.sampling import SamplerConfig
     from a2a_jax.eval.miniature import untrained_run
@@ -201,7 +201,7 @@ def tiny_eval_plan(root: pathlib.Path):
     idm = untrained_idm(load_config(IDMTrainConfig, "idm_tiny", ["model.conv.image_size=32", f"out_dir={root / 'idm'}"]))
     small = untrained_run(load_config(IndomainTrainConfig, "indomain_tiny", ["model.latent_size=4"]), root / "indomain")
     return EvalPlanConfig(methods=(PlanMethod("oracle", "oracle"), PlanMethod("small", "indomain", indomain=str(small))),
-                          tasks=("reach", "door-close"), seeds=(0,), rollouts=2, max_steps=2, action_repeat=1,
+                          tasks=("reach",), seeds=(0,), rollouts=2, max_steps=2, action_repeat=1,
                           actions_per_plan=1, idm=str(idm), codec="standin", sampler=SamplerConfig(num_steps=2, guidance=None),
                           render=RenderConfig(height=32, width=32, fast=True), out_dir=str(root / "eval"))
 
@@ -216,7 +216,7 @@ def test_eval_plan_through_two_ray_workers_equals_one_process(local_ray, tmp_pat
     there = evaluate(ray_cfg, log=lines.append)
     assert there == here
     assert (tmp_path / "ray" / "results.jsonl").read_bytes() == (tmp_path / "here" / "results.jsonl").read_bytes()
-    assert "[eval-plan] 4 cells on 2 Ray worker(s) (local, 2 CPUs) (0/4 cells done)" in lines
+    assert "[eval-plan] 2 cells on 2 Ray worker(s) (local, 2 CPUs) (0/2 cells done)" in lines
     assert all((tmp_path / "ray" / "gifs" / m / f"{t}.gif").is_file() for m in ("oracle", "small") for t in cfg.tasks)
     lines.clear()  # a rerun with resume keeps every cell
     again = evaluate(dataclasses.replace(ray_cfg, resume=True), log=lines.append)

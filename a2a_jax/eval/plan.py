@@ -406,7 +406,7 @@ def evaluate(cfg: EvalPlanConfig, log: Callable[[str], None] = print) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     own, done = resumed_cells(cfg, log)
     rows = merge_rows(*[read_rows(p) for p in cfg.merge], own)
-    cells = [Cell(("eval-plan", m.name, t), plan_cell, (cfg, m, t), group=m.name)
+    cells = [Cell((m.name, t), plan_cell, (cfg, m, t), group=m.name)
              for m in cfg.methods for t in cfg.tasks if (m.name, t) not in done]
     names = [m.name for m in cfg.methods]
 
