@@ -11,6 +11,7 @@ import dataclasses
 import json
 import os
 import pathlib
+import re
 import signal
 import subprocess
 import sys
@@ -221,3 +222,17 @@ def test_eval_plan_through_two_ray_workers_equals_one_process(local_ray, tmp_pat
     lines.clear()  # a rerun with resume keeps every cell
     again = evaluate(dataclasses.replace(ray_cfg, resume=True), log=lines.append)
     assert again == here and not any("Ray worker" in line for line in lines)
+
+
+def test_a_user_error_in_an_eval_plan_cell_on_ray_is_one_line_and_exit_2(local_ray, tmp_path, capsys):
+    import yaml
+
+    from a2a_jax.cli import main
+    from a2a_jax.config import to_dict
+
+    cfg = dataclasses.replace(tiny_eval_plan(tmp_path), max_steps=600, ray=GridConfig(workers=2))  # reach: 500 at most
+    (tmp_path / "bad.yaml").write_text(yaml.safe_dump(to_dict(cfg)))
+    assert main(["eval-plan", f"config={tmp_path / 'bad.yaml'}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.fullmatch(r"a2a eval-plan: max_steps 600 x action_repeat 1 exceeds reach's max path "
+                                          r"length 500 \(in cell '(oracle|small) reach'\)", err[0]), err
