@@ -63,6 +63,10 @@ class Cell:
 SINGLE_THREAD_FLAGS = "--xla_cpu_multi_thread_eigen=false"  # XLA_FLAGS of a worker with one core
 
 
+# what a worker takes of the driver's environment (a verb's share_accelerator_with_torch sets them before JAX starts)
+WORKER_ENV = ("XLA_PYTHON_CLIENT_PREALLOCATE", "XLA_PYTHON_CLIENT_MEM_FRACTION")
+
+
 def single_thread_xla_flags(flags: str | None) -> str:
     """``flags`` (an XLA_FLAGS value, or None) with XLA's Eigen threads turned off."""
     return f"{flags or ''} {SINGLE_THREAD_FLAGS}".strip()
@@ -96,12 +100,12 @@ def in_process(cfg: GridConfig) -> bool:
 
 def connect(cfg: GridConfig) -> bool:
     """Ray started or joined (already running in this process: used as is); True when started here."""
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # read when ray is imported
+    os.environ.setdefault("RAY_DEDUP_LOGS", "0")  # every worker's lines, not "[repeated 2x]"
     import ray
 
     if ray.is_initialized():
         return False
-    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    os.environ.setdefault("RAY_DEDUP_LOGS", "0")  # every worker's lines, not "[repeated 2x]"
     address = cluster_address(cfg)
     quiet = dict(logging_level=logging.ERROR, log_to_driver=True, configure_logging=True)
     if address:
@@ -135,11 +139,10 @@ def auto_workers(cfg: GridConfig, cells: int) -> int:
 class _Worker:
     """A Ray actor running cells; its process keeps the cell functions' caches (loaded models)."""
 
-    def __init__(self, cores: list[int], xla_flags: str | None):
+    def __init__(self, cores: list[int], env: dict[str, str]):
         if cores:  # before JAX starts its CPU backend in this process
             os.sched_setaffinity(0, cores)
-        if xla_flags is not None:
-            os.environ["XLA_FLAGS"] = xla_flags
+        os.environ.update(env)
 
     def where(self) -> dict:
         import ray
@@ -258,7 +261,9 @@ def _run_on_ray(cells: list[Cell], cfg: GridConfig, finish: Callable, progress, 
     workers = auto_workers(cfg, len(cells))
     local = not cluster_address(cfg)
     cores = worker_cores(workers) if local else [[] for _ in range(workers)]
-    flags = single_thread_xla_flags(os.environ.get("XLA_FLAGS")) if local and all(len(c) == 1 for c in cores) else None
+    env = {k: os.environ[k] for k in WORKER_ENV if k in os.environ}  # the driver's JAX memory share, on every host
+    if local and all(len(c) == 1 for c in cores):
+        env["XLA_FLAGS"] = single_thread_xla_flags(os.environ.get("XLA_FLAGS"))
     keys = {c.key for c in cells}
     pending = {c.key: c for c in cells}
     done: set[tuple] = set()
@@ -270,7 +275,7 @@ def _run_on_ray(cells: list[Cell], cfg: GridConfig, finish: Callable, progress, 
 
     def start(spec: tuple[float, float], core: list[int]) -> None:
         handle = remote.options(num_cpus=spec[0], num_gpus=spec[1], max_restarts=0, max_concurrency=1,
-                                scheduling_strategy="SPREAD").remote(core, flags)
+                                scheduling_strategy="SPREAD").remote(core, env)
         slot = _Slot(handle, spec, core)
         slots.append(slot)
         refs[handle.where.remote()] = (slot, None)
