@@ -236,3 +236,15 @@ def test_a_user_error_in_an_eval_plan_cell_on_ray_is_one_line_and_exit_2(local_r
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and re.fullmatch(r"a2a eval-plan: max_steps 600 x action_repeat 1 exceeds reach's max path "
                                           r"length 500 \(in cell '(oracle|small) reach'\)", err[0]), err
+
+
+def test_supervise_seeds_through_two_ray_workers_equal_one_process(local_ray, tmp_path):
+    from a2a_jax.config import load_config
+    from a2a_jax.rl.supervise import SuperviseConfig, supervise
+
+    over = ["seeds=[0,1]", "train_steps=200", "tdmpc.seed_steps=100", "eval_every=200", "eval_episodes=4",
+            "gif_episodes=0"]
+    here = supervise(load_config(SuperviseConfig, "tdmpc_tiny", over + [f"out_dir={tmp_path / 'here'}"]))
+    there = supervise(load_config(SuperviseConfig, "tdmpc_tiny", over + [f"out_dir={tmp_path / 'ray'}", "ray.workers=2"]))
+    assert [(r["task"], r["seed"]) for r in there] == [("pointmass", 0), ("pointmass", 1)]
+    assert there == here

@@ -18,10 +18,14 @@ from a2a_jax.grid import Cell, GridConfig, run_grid
 ray = pytest.importorskip("ray")
 
 
-def where(x, started, sleep, log):
-    """``x * x`` and the node that ran it; first records the node under ``started`` (a folder)."""
+def where(x, started, sleep, nodes=0, *, log):
+    """``x * x`` and the node that ran it; first records the node under ``started`` (a folder) and
+    with ``nodes`` waits (30 s at most) until cells have started on that many nodes."""
     node = ray.get_runtime_context().get_node_id()
     (pathlib.Path(started) / f"{x}.{node}").write_text(node)
+    deadline = time.time() + 30
+    while nodes and len({p.read_text() for p in pathlib.Path(started).iterdir()} - {''}) < nodes and time.time() < deadline:
+        time.sleep(0.05)
     time.sleep(sleep)
     return {"value": x * x, "node": node}
 
@@ -71,13 +75,13 @@ def test_a_node_removed_mid_grid_leaves_its_cells_to_the_others(cluster, tmp_pat
     started.mkdir()
 
     def remove_once_busy():  # the extra node goes while it runs a cell
-        while not any(p.read_text() == extra.node_id for p in started.iterdir() if p.stat().st_size):
+        while not any(p.read_text() == extra.node_id for p in started.iterdir()):
             time.sleep(0.05)
         c.remove_node(extra, allow_graceful=False)
 
     remover = threading.Thread(target=remove_once_busy, daemon=True)
     remover.start()
-    got = _grid([Cell(("cpu", i), where, (i, str(started), 1.0)) for i in range(8)],
+    got = _grid([Cell(("cpu", i), where, (i, str(started), 1.0, 3)) for i in range(8)],  # each node busy at once
                 GridConfig(address=c.address, workers=3))
     remover.join(timeout=60)
     assert not remover.is_alive()

@@ -51,6 +51,7 @@ from a2a_jax.envs.base import BackendConfig, first_env, physics_backend
 from a2a_jax.envs.names import parse_task
 from a2a_jax.envs.registry import make_task_env, rl_tasks
 from a2a_jax.envs.wrappers import action_repeat
+from a2a_jax.grid import Cell, GridConfig, run_grid
 from a2a_jax.parallel import check_divisible, device_mesh, replicate, shard_batch
 from a2a_jax.progress import Progress
 from a2a_jax.rewards.source import RewardConfig, RewardSource, frame_render_config, reward_source_from_config
@@ -90,6 +91,9 @@ class SuperviseConfig:
     ckpt_every: int = setting(10, min=1)  # rounds between checkpoints
     keep_checkpoints: int = setting(2, min=1)  # newest checkpoints kept
     devices: int = setting(1, min=0)  # data parallel over this many devices (0: all; see the module docstring)
+    # the (task, seed) runs over Ray workers (a2a_jax.grid, docs/cluster.md): e.g. ray.workers=0 ray.gpus_per_cell=1
+    # (one run per GPU), ray.address=HOST:6379 (a cluster); default: one after another in this process
+    ray: GridConfig = GridConfig(workers=1)
 
     def __post_init__(self):
         if self.n_envs < 1 or self.episode_length <= self.tdmpc.horizon or self.action_repeat < 1:
@@ -350,16 +354,34 @@ def _train_run(cfg, task, seed, run_dir, source, on_round) -> RunResult:
     return RunResult(run_dir, agent, replay, evals, start)
 
 
-def supervise(cfg: SuperviseConfig, source_for: Callable[[str], RewardSource | None] | None = None) -> list[dict]:
-    """Every task x seed; returns the final evaluations (one row per run)."""
-    results = []
-    for task in cfg.tasks:
-        if cfg.reward.source == "ground_truth":
-            source = None
-        else:
-            source = source_for(task) if source_for is not None else reward_source_from_config(cfg.reward, task, cfg.mesh())
-        for seed in cfg.seeds:
-            run_dir = pathlib.Path(cfg.out_dir) / task / cfg.reward.method / f"seed_{seed}"
-            res = train_run(cfg, task, seed, run_dir, source)
-            results.append({"task": task, "seed": seed, "method": cfg.reward.method, **res.evals[-1]})
-    return results
+_SOURCE: list = []  # this process's [(reward config, task, RewardSource)]: loaded once for the task's seeds
+
+
+def supervise_cell(cfg: SuperviseConfig, task: str, seed: int, log: Callable[[str], None]) -> dict:
+    """One (task, seed) run, wherever it runs: its final evaluation row."""
+    source = None
+    if cfg.reward.source != "ground_truth":
+        if not _SOURCE or _SOURCE[0][:2] != (cfg.reward, task):
+            _SOURCE.clear()  # the last task's models go first
+            _SOURCE.append((cfg.reward, task, reward_source_from_config(cfg.reward, task, cfg.mesh())))
+        source = _SOURCE[0][2]
+    res = train_run(cfg, task, seed, pathlib.Path(cfg.out_dir) / task / cfg.reward.method / f"seed_{seed}", source)
+    return {"task": task, "seed": seed, "method": cfg.reward.method, **res.evals[-1]}
+
+
+def supervise(cfg: SuperviseConfig) -> list[dict]:
+    """Every task x seed as a grid of (task, seed) cells over ``cfg.ray`` (:mod:`a2a_jax.grid`; a
+    task's seeds on one worker where possible, its reward models loaded once); returns the final
+    evaluations, one row per run, tasks then seeds."""
+    cells = [Cell((task, seed), supervise_cell, (cfg, task, seed), group=task) for task in cfg.tasks for seed in cfg.seeds]
+    rows: dict[tuple, dict] = {}
+
+    def on_done(cell: Cell, row: dict) -> dict:
+        rows[cell.key] = row
+        return {k: row[k] for k in ("success_rate", "return") if k in row}
+
+    try:
+        run_grid(cells, cfg.ray, on_done, tag="supervise")
+    finally:
+        _SOURCE.clear()
+    return [rows[c.key] for c in cells]
