@@ -238,6 +238,7 @@ def test_a_user_error_in_an_eval_plan_cell_on_ray_is_one_line_and_exit_2(local_r
                                           r"length 500 \(in cell '(oracle|small) reach'\)", err[0]), err
 
 
+@pytest.mark.slow  # TD-MPC compiles in this process and in both workers: minutes on a 2-core CPU
 def test_supervise_seeds_through_two_ray_workers_equal_one_process(local_ray, tmp_path):
     from a2a_jax.config import load_config
     from a2a_jax.rl.supervise import SuperviseConfig, supervise
