@@ -35,10 +35,19 @@ def busy(seconds: float, log) -> float:
     return float(a[0, 0])
 
 
-def grid_seconds(cells: int, cell_s: float, cfg: GridConfig) -> float:
+def grid_seconds(cells: int, cell_s: float, cfg: GridConfig) -> tuple[float, float]:
+    """``(wall seconds, seconds per cell between the first and the last cell done)`` of a busy grid."""
+    done = []
     t0 = time.perf_counter()
-    run_grid([Cell(("busy", i), busy, (cell_s,)) for i in range(cells)], cfg, lambda c, r: None, log=lambda s: None)
-    return time.perf_counter() - t0
+    run_grid([Cell(("busy", i), busy, (cell_s,)) for i in range(cells)], cfg,
+             lambda c, r: done.append(time.perf_counter()), log=lambda s: None)
+    return time.perf_counter() - t0, (done[-1] - done[0]) / max(len(done) - 1, 1)
+
+
+def busy_row(name: str, args, grid: GridConfig, here: float) -> list[str]:
+    wall, per = grid_seconds(args.cells, args.cell_s, grid)
+    return [f"busy cells, {name}", str(args.cells), f"{wall:.2f}", f"{args.cells / wall:.2f}",
+            f"{here / wall:.2f}x this process; {1 / per:.2f} cells/s first to last done"]
 
 
 def device() -> str:
@@ -65,20 +74,18 @@ def main() -> None:
     start = time.perf_counter() - t0
     rows.append(["ray.init (local)", "-", f"{start:.2f}", "-", "start-up of the local Ray"])
     address = ray.get_runtime_context().gcs_address  # this local Ray named as a cluster: Ray even at 1 worker
-    one = grid_seconds(1, 0.0, GridConfig(address=address, workers=1))
+    one, _ = grid_seconds(1, 0.0, GridConfig(address=address, workers=1))
     rows.append(["1 empty cell, 1 worker", "1", f"{one:.2f}", "-", "a worker's start (its process) + one cell"])
     n = 4 * args.cells
-    many = grid_seconds(n, 0.0, GridConfig(address=address, workers=1))
-    rows.append([f"{n} empty cells, 1 worker", str(n), f"{many:.2f}", f"{n / many:.1f}",
-                 f"overhead per cell {(many - one) / (n - 1) * 1e3:.1f} ms"])
-    here = grid_seconds(args.cells, args.cell_s, GridConfig(workers=1))
+    wall, per = grid_seconds(n, 0.0, GridConfig(address=address, workers=1))
+    rows.append([f"{n} empty cells, 1 worker", str(n), f"{wall:.2f}", f"{1 / per:.0f}",
+                 f"overhead per cell {per * 1e3:.1f} ms (first to last cell done)"])
+    here, _ = grid_seconds(args.cells, args.cell_s, GridConfig(workers=1))
     rows.append([f"busy cells ({args.cell_s:g} s), this process", str(args.cells), f"{here:.2f}",
                  f"{args.cells / here:.2f}", "no Ray"])
     for name, grid in (("1 local Ray worker", GridConfig(address=address, workers=1)),
                        ("2 local Ray workers", GridConfig(workers=2))):  # 2: pinned to a core each
-        s = grid_seconds(args.cells, args.cell_s, grid)
-        rows.append([f"busy cells, {name}", str(args.cells), f"{s:.2f}", f"{args.cells / s:.2f}",
-                     f"{here / s:.2f}x this process"])
+        rows.append(busy_row(name, args, grid, here))
     ray.shutdown()
     if not args.tiny:
         from ray.cluster_utils import Cluster
@@ -88,9 +95,7 @@ def main() -> None:
             cluster.add_node(num_cpus=1)
         ray.init(address=cluster.address, logging_level="ERROR", log_to_driver=False)
         ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
-        s = grid_seconds(args.cells, args.cell_s, GridConfig(address=cluster.address))
-        rows.append(["busy cells, 2-node cluster (1 CPU each)", str(args.cells), f"{s:.2f}", f"{args.cells / s:.2f}",
-                     f"{here / s:.2f}x this process (simulated: one machine)"])
+        rows.append(busy_row("2-node cluster (1 CPU each, simulated)", args, GridConfig(address=cluster.address), here))
         ray.shutdown()
         cluster.shutdown()
     if args.eval_plan:
