@@ -94,7 +94,7 @@ def in_process(cfg: GridConfig) -> bool:
     if cfg.workers == 0:
         import jax
 
-        return jax.default_backend() != "cpu" or (os.cpu_count() or 1) == 1
+        return jax.default_backend() != "cpu" or len(os.sched_getaffinity(0)) == 1
     return cfg.workers == 1
 
 
