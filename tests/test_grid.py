@@ -1,9 +1,8 @@
-"""Grids over Ray (a2a_jax.grid): eval-plan's tiny grid through two local Ray workers equals the
-same grid in one process; dependencies, one row per key and group affinity; a cell's user
-error stops the grid naming it (exit 2 from the CLI) with the finished cells kept; a worker
-SIGKILLed mid-cell is retried to a byte-equal table; a killed driver's rerun resumes; and on a
-simulated 2-node cluster cells spread over both nodes, GPU cells land on the node with the GPU
-and a node removed mid-grid leaves its cells to the other."""
+"""Grids over one local Ray of 2 CPUs (a2a_jax.grid): eval-plan's tiny grid and collect's shards
+(and, slow, supervise's seeds) through two Ray workers equal the same grids in one process;
+dependencies, one core per worker; a cell's user error stops the grid in one line naming it
+(exit 2 from the CLI) with the finished cells kept; a worker SIGKILLed mid-cell is retried to a
+byte-equal table; a killed driver's rerun resumes. The cluster cases: test_grid_cluster.py."""
 
 from __future__ import annotations
 
@@ -236,6 +235,20 @@ def test_a_user_error_in_an_eval_plan_cell_on_ray_is_one_line_and_exit_2(local_r
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and re.fullmatch(r"a2a eval-plan: max_steps 600 x action_repeat 1 exceeds reach's max path "
                                           r"length 500 \(in cell '(oracle|small) reach'\)", err[0]), err
+
+
+def test_collect_shards_through_two_ray_workers_equal_one_process(local_ray, tmp_path):
+    from a2a_jax.config import load_config
+    from a2a_jax.data.collect import CollectConfig, collect
+
+    tiny = lambda out, *over: load_config(CollectConfig, "collect_tiny", [f"out={out}", "max_steps=10", *over])
+    collect(tiny(tmp_path / "here"), log=lambda s: None)
+    reports = collect(tiny(tmp_path / "ray", "ray.workers=2"), log=lambda s: None)
+    assert [r.skipped for r in reports] == [False] * 3
+    files = lambda root: {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+                          if p.is_file() and p.name != ".lock"}
+    assert files(tmp_path / "ray") == files(tmp_path / "here")  # shards and manifest, byte for byte
+    assert [r.skipped for r in collect(tiny(tmp_path / "ray", "ray.workers=2"), log=lambda s: None)] == [True] * 3
 
 
 @pytest.mark.slow  # TD-MPC compiles in this process and in both workers: minutes on a 2-core CPU

@@ -69,7 +69,7 @@ from a2a_jax.envs.metaworld.experts import noisy_expert
 from a2a_jax.envs.metaworld.rollout import first_success
 from a2a_jax.envs.names import parse_task
 from a2a_jax.envs.registry import env_tasks
-from a2a_jax.progress import Progress
+from a2a_jax.grid import Cell, GridConfig, run_grid
 from a2a_jax.prompts import corpus_captions, corpus_prompts, seen_tasks
 from a2a_jax.runs import LOCK_FILE, TMP_SUFFIX, output_lock, remove_temp_files
 from ports.render import RenderConfig
@@ -108,6 +108,9 @@ class CollectConfig:
     action_repeat: int = setting(1, min=1)  # env steps per recorded step (an agent's: as in its run)
     # scripted experts' envs: "mjx" (our batched envs, any physics.backend) | "reference" (metaworld's own on CPU)
     source: str = setting("mjx", choices=SOURCES)
+    # the shards over Ray workers (a2a_jax.grid, docs/cluster.md), e.g. ray.workers=2; each worker writes its shards,
+    # this process the manifest; default: one after another in this process. Not part of the dataset's identity
+    ray: GridConfig = GridConfig(workers=1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -208,7 +211,7 @@ def recorded_config(cfg: CollectConfig) -> dict:
     of its expert only: ``physics`` for the scripted experts; ``agent``, ``agent_step`` and
     ``action_repeat`` for an agent."""
     values = to_dict(cfg)
-    del values["out"]
+    del values["out"], values["ray"]  # where it is written and runs, not what
     drop = {"agent": ("physics",), "reference": ("physics", "agent", "agent_step"), "mjx": ("agent", "agent_step", "action_repeat")}
     for key in drop["agent" if cfg.agent else cfg.source]:
         del values[key]
@@ -439,37 +442,40 @@ def _collect(cfg: CollectConfig, root: pathlib.Path, log: Callable[[str], None],
     for stale in remove_temp_files(root):
         log(f"[collect] removed unfinished {stale}")
     plans, done = plan_shards(cfg), finished_shards(root, cfg)
-    reports = []
-    progress = Progress("collect", len(plans), unit="shards", emit=log)
-    compiled: set[str] = set()
-    for i, plan in enumerate(plans):
+    reports = {}
+    for plan in plans:
         if plan.file in done:
             e = done[plan.file]
-            reports.append(ShardReport(plan.file, plan.episodes, sum(n + 1 for n in e["lengths"]),
-                                       sum(f > 0 for f in e["first_success"]), 0.0, True))
+            reports[plan.file] = ShardReport(plan.file, plan.episodes, sum(n + 1 for n in e["lengths"]),
+                                             sum(f > 0 for f in e["first_success"]), 0.0, True)
             log(f"[collect] {plan.file}: done before, skipped")
-            progress.skip(i + 1)
-            continue
-        if plan.task not in compiled:
-            progress.phase(f"compiling {plan.task} (the first shard of a task compiles its env and policy)")
-            compiled.add(plan.task)
-        t0 = time.perf_counter()
-        source = episode_source(cfg, plan.task, plan.policy, agent)
-        arrays = run_episodes(source.env, source.policy, shard_key(cfg.seed, plan.task, plan.policy.name, plan.index),
-                              cfg.batch_size, max_steps=cfg.max_steps, steps_after_success=cfg.steps_after_success,
-                              render=cfg.render, episodes=plan.episodes, carry=source.carry, jit_policy=source.jit)
-        write_npz(root / plan.file, arrays, cfg.compress)
-        done[plan.file] = shard_entry(plan, arrays, root / plan.file)
+    cells = [Cell((plan.task, plan.policy.name, plan.index), collect_shard, (cfg, root, plan, agent), group=plan.task)
+             for plan in plans if plan.file not in done]
+
+    def on_done(cell: Cell, result) -> dict:  # the manifest: written here only
+        plan, (entry, seconds) = cell.args[2], result
+        done[plan.file] = entry
         write_manifest(root, build_manifest(cfg, plans, done))
-        e = done[plan.file]
-        report = ShardReport(plan.file, plan.episodes, sum(n + 1 for n in e["lengths"]),
-                             sum(f > 0 for f in e["first_success"]), time.perf_counter() - t0, False)
-        reports.append(report)
-        progress.update(i + 1, force=True, what="collecting", shard=plan.file,
-                        episodes=f"{report.episodes} ({report.successes} successful)", frames=report.frames,
-                        seconds=round(report.seconds, 1))
+        r = reports[plan.file] = ShardReport(plan.file, plan.episodes, sum(n + 1 for n in entry["lengths"]),
+                                             sum(f > 0 for f in entry["first_success"]), seconds, False)
+        return {"shard": plan.file, "episodes": f"{r.episodes} ({r.successes} successful)", "frames": r.frames,
+                "seconds": round(seconds, 1)}
+
+    run_grid(cells, cfg.ray, on_done, tag="collect", log=log, done_before=len(plans) - len(cells))
     write_manifest(root, build_manifest(cfg, plans, done))
-    return reports
+    return [reports[p.file] for p in plans]
+
+
+def collect_shard(cfg: CollectConfig, root: pathlib.Path, plan: ShardPlan, agent: AgentExpert | None,
+                  log: Callable[[str], None]) -> tuple[dict, float]:
+    """One shard, wherever it runs: its episodes written to ``root / plan.file``; ``(manifest entry, seconds)``."""
+    t0 = time.perf_counter()
+    source = episode_source(cfg, plan.task, plan.policy, agent)
+    arrays = run_episodes(source.env, source.policy, shard_key(cfg.seed, plan.task, plan.policy.name, plan.index),
+                          cfg.batch_size, max_steps=cfg.max_steps, steps_after_success=cfg.steps_after_success,
+                          render=cfg.render, episodes=plan.episodes, carry=source.carry, jit_policy=source.jit)
+    write_npz(root / plan.file, arrays, cfg.compress)
+    return shard_entry(plan, arrays, root / plan.file), time.perf_counter() - t0
 
 
 def summary(cfg: CollectConfig, reports: list[ShardReport]) -> str:
