@@ -287,6 +287,7 @@ def _run_on_ray(cells: list[Cell], cfg: GridConfig, finish: Callable, progress, 
     specs = sorted({_spec(c, cfg) for c in cells})
     for i in range(workers):  # the workers shared over the specs by their cells, each spec one at least
         start(specs[i % len(specs)], cores[i])
+
     def ready_cells(spec) -> list[Cell]:
         return [c for c in pending.values() if _spec(c, cfg) == spec and all(a in done or a not in keys for a in c.after)]
 
@@ -306,8 +307,8 @@ def _run_on_ray(cells: list[Cell], cfg: GridConfig, finish: Callable, progress, 
                 cell = pending.pop(_pick(ready, slot.group, held).key)
                 slot.cell, slot.group = cell, cell.group
                 refs[slot.handle.run.remote(cell.fn, cell.args)] = (slot, cell)
-            if not refs:  # what is left waits on failed cells
-                break
+            if not any(s.cell is not None for s in slots) and not any(ready_cells(sp) for sp in specs):
+                break  # what is left waits on failed cells
             ready_refs, _ = ray.wait(list(refs), num_returns=1, timeout=60.0)
             if not ready_refs:
                 if not any(s.cell is not None for s in slots):
@@ -347,7 +348,8 @@ def _run_on_ray(cells: list[Cell], cfg: GridConfig, finish: Callable, progress, 
                 log(f"[{progress.tag}] cell {cell.name!r} failed: {line}")
                 continue
             except GetTimeoutError:
-                raise RuntimeError(f"cell {cell and cell.name!r}: its result did not arrive") from None
+                raise RuntimeError(f"{f'cell {cell.name!r}' if cell else 'a Ray worker'}: its result did not arrive "
+                                   "within 60 s of being ready") from None
             if cell is None:
                 slot.ready = True
                 continue

@@ -122,9 +122,10 @@ def test_a_cells_user_error_stops_the_grid_in_one_line_keeping_finished_cells(lo
     with pytest.raises(UserError, match=r"^bad value x=3; set x=2 \(in cell 'bad'\)$"):
         run_grid(cells, GridConfig(workers=2), lambda c, r: done.append(c.key), log=lines.append)
     assert done == [("ok",)]
-    with pytest.raises(RuntimeError, match=r"(?s)1 cell\(s\) failed: \['z'\].*ZeroDivisionError: boom"):
-        run_grid([Cell(("z",), crash), Cell(("fine",), where, (1,))], GridConfig(workers=2),
-                 lambda c, r: done.append(c.key), log=lines.append)
+    with pytest.raises(RuntimeError, match=r"(?s)1 cell\(s\) failed: \['z'\] \(and 1 waiting on them not run\)"
+                                           r".*ZeroDivisionError: boom"):
+        run_grid([Cell(("z",), crash), Cell(("fine",), where, (1,)), Cell(("after z",), where, (2,), after=(("z",),))],
+                 GridConfig(workers=2), lambda c, r: done.append(c.key), log=lines.append)
     assert ("fine",) in done and "[grid] cell 'z' failed: ZeroDivisionError: boom" in lines
 
 
