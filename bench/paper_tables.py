@@ -8,8 +8,8 @@ unit, and the GPU-hours of the whole table projected from them.
 It builds the working folder a user has (``ports.public_layout``: random-weight checkpoints in the
 public layout, the runs the configs name), then runs each ``configs/paper/<table>`` through
 ``a2a <verb>`` (in this process) with ``ports.public_layout.table_overrides(family, size, k)`` at
-two unit counts k1 < k2 and the table's first task. Seconds per unit = (t(k2) - t(k1)) / (k2 - k1)
-(model loading and compiles cancel); the projection is units in the whole table x seconds per
+two unit counts k1 < k2 and the table's first task, after one untimed run at k1 (the compiles):
+seconds per unit = (t(k2) - t(k1)) / (k2 - k1) (model loading cancels); the projection is units in the whole table x seconds per
 unit, with the count of units shown:
 
 * planning: a unit is one batched plan of every method over the table's seeds x rollouts envs;
@@ -115,16 +115,18 @@ def main() -> None:
     rows = []
     for table in args.tables.split(","):
         try:
-            t1, t2 = (run_table(table, args.size, k, root / "out" / f"{table}_{k}") for k in (k1, k2))
+            cold, t1, t2 = (run_table(table, args.size, k, root / "out" / f"{table}_{i}_{k}")
+                            for i, k in enumerate((k1, k1, k2)))
         except Exception as e:  # a table that fails is a row, not the end of the benchmark
-            rows.append([table, "-", "-", "-", f"failed: {str(e).splitlines()[0][:80]}", "-"])
+            rows.append([table, "-", "-", "-", "-", f"failed: {str(e).splitlines()[0][:80]}", "-"])
             continue
         per_unit = max(t2 - t1, 0.0) / (k2 - k1)
         units, how = table_units(table, table_config(table))
-        rows.append([table, f"{t1:.1f}", f"{t2:.1f}", f"{per_unit:.2f}", how, f"{units * per_unit / 3600:.1f}"])
+        rows.append([table, f"{cold:.1f}", f"{t1:.1f}", f"{t2:.1f}", f"{per_unit:.2f}", how,
+                     f"{units * per_unit / 3600:.1f}"])
     names = torch.cuda.get_device_name() if torch.cuda.is_available() else f"CPU ({os.cpu_count()} cores)"
     print(f"\nsize {args.size}; torch device: {names}; JAX: {jax.devices()[0].device_kind}")
-    print(markdown_table([["table", f"s at {k1} units", f"s at {k2} units", "s per unit", "units in the table",
+    print(markdown_table([["table", f"first run s ({k1} units)", f"s at {k1} units", f"s at {k2} units", "s per unit", "units in the table",
                            "projected h"], *rows]))
 
 
