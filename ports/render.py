@@ -65,7 +65,8 @@ class HostRenderer:
         self.data = mujoco.MjData(model)
         self.renderer = mujoco.Renderer(model, config.height, config.width)
 
-    def render_one(self, qpos, mocap_pos, mocap_quat, body_pos=None, site_pos=None) -> np.ndarray:
+    def render_one(self, qpos, mocap_pos, mocap_quat, body_pos=None, site_pos=None, camera=None) -> np.ndarray:
+        """One frame; ``camera`` (a camera name or a ``mujoco.MjvCamera``) replaces ``config.camera``."""
         model, data = self.model, self.data
         model.body_pos[:] = self._base_body_pos if body_pos is None else body_pos
         model.site_pos[:] = self._base_site_pos if site_pos is None else site_pos
@@ -73,7 +74,7 @@ class HostRenderer:
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)  # subtree centres of mass: tracking cameras follow them
         mujoco.mj_camlight(model, data)
-        self.renderer.update_scene(data, camera=self.config.camera)
+        self.renderer.update_scene(data, camera=self.config.camera if camera is None else camera)
         if self.config.fast:
             for flag in _FAST_OFF:
                 self.renderer.scene.flags[flag] = 0

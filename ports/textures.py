@@ -14,6 +14,7 @@ renderer uploads them) and makes the floor material matte.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import mujoco
@@ -116,21 +117,70 @@ def apply_natural_look(model: mujoco.MjModel, floor_geom: str = "floor", seed: i
     model.mat_rgba[material] = (1.0, 1.0, 1.0, 1.0)
 
 
-# The corpus ("web") domain: every colour's channels rotated (r, g, b) -> (g, b, r), so the red
-# arm turns blue and the wooden table violet, under a warm, brighter key light.
-WEB_CHANNELS = (1, 2, 0)
-WEB_LIGHT = (0.75, 0.6, 0.45)
+@dataclasses.dataclass(frozen=True)
+class Look:
+    """A recolouring and relighting of a scene (the identity ``Look()`` is the model's own look,
+    the in-domain one). Every geom, material and RGB(A) texture colour has its channels reordered
+    (``channels``: new channel i = old channel ``channels[i]``), then its hue rotated by ``hue_deg``
+    about the grey axis; ``light`` sets every light's diffuse colour and ``light_dir`` every
+    light's direction (None: the model's); ``texture_seed`` replaces the pattern of every
+    non-sky RGB texture by procedural noise of the texture's mean colour."""
+
+    channels: tuple[int, int, int] = (0, 1, 2)
+    hue_deg: float = 0.0
+    light: tuple[float, float, float] | None = None
+    light_dir: tuple[float, float, float] | None = None
+    texture_seed: int | None = None
 
 
-def apply_web_look(model: mujoco.MjModel) -> None:
-    """Recolours ``model`` in place (before a renderer uploads it) into the corpus domain: the
-    channels of every geom, material and RGB(A) texture colour are rotated by ``WEB_CHANNELS``
-    and every light's diffuse colour becomes ``WEB_LIGHT``."""
-    order = list(WEB_CHANNELS)
-    model.geom_rgba[:, :3] = model.geom_rgba[:, order]
-    model.mat_rgba[:, :3] = model.mat_rgba[:, order]
+# The looks of the prior's corpora. "web" is the one-camera corpus' (configs/collect_corpus.yaml,
+# render.web_look): channels rotated (r, g, b) -> (g, b, r), so the red arm turns blue and the
+# wooden table violet, under a warm, brighter key light. None of them is the identity.
+LOOKS = {
+    "web": Look(channels=(1, 2, 0), light=(0.75, 0.6, 0.45)),
+    "web_cool": Look(channels=(2, 0, 1), light=(0.45, 0.6, 0.75)),
+    "swap_rb": Look(channels=(2, 1, 0), light=(0.5, 0.5, 0.5), light_dir=(0.3, -0.3, -0.9)),
+    "hue_60": Look(hue_deg=60.0, light=(0.4, 0.4, 0.35), light_dir=(-0.5, 0.2, -0.85)),
+    "hue_300_dim": Look(hue_deg=300.0, light=(0.22, 0.22, 0.25)),
+    "hue_150_noise": Look(hue_deg=150.0, light=(0.6, 0.55, 0.5), texture_seed=1),
+    "swap_gb_noise": Look(channels=(0, 2, 1), light=(0.5, 0.45, 0.55), light_dir=(0.0, 0.6, -0.8), texture_seed=2),
+}
+
+
+def _hue_matrix(deg: float) -> np.ndarray:
+    """(3, 3) rotation by ``deg`` about the grey axis (1, 1, 1): rgb @ matrix.T rotates the hue."""
+    k = np.ones(3) / np.sqrt(3.0)
+    t = np.radians(deg)
+    cross = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.cos(t) * np.eye(3) + np.sin(t) * cross + (1 - np.cos(t)) * np.outer(k, k)
+
+
+def apply_look(model: mujoco.MjModel, look: Look) -> None:
+    """Recolours and relights ``model`` in place (before a renderer uploads it) into ``look``."""
+    order = list(look.channels)
+    hue = _hue_matrix(look.hue_deg) if look.hue_deg else None
+
+    def recolour(rgb: np.ndarray, scale: float) -> np.ndarray:
+        rgb = rgb[..., order]
+        return rgb if hue is None else np.clip(rgb.astype(np.float64) @ hue.T, 0, scale)
+
+    model.geom_rgba[:, :3] = recolour(model.geom_rgba[:, :3], 1.0)
+    model.mat_rgba[:, :3] = recolour(model.mat_rgba[:, :3], 1.0)
     for tex in range(model.ntex):
         if model.tex_nchannel[tex] >= 3:
             pixels = _texture_pixels(model, tex)
-            pixels[..., :3] = pixels[..., order]
-    model.light_diffuse[:] = np.asarray(WEB_LIGHT)
+            if look.texture_seed is not None and model.tex_type[tex] != mujoco.mjtTexture.mjTEXTURE_SKYBOX:
+                mean = pixels[..., :3].reshape(-1, 3).mean(0)
+                rng = np.random.default_rng(look.texture_seed + tex)
+                noise = periodic_noise(rng, pixels.shape[0], pixels.shape[1], 1.2)[..., None]
+                pixels[..., :3] = np.clip(mean * (0.5 + noise), 0, 255).astype(np.uint8)
+            pixels[..., :3] = np.round(recolour(pixels[..., :3], 255.0)).astype(np.uint8)
+    if look.light is not None:
+        model.light_diffuse[:] = np.asarray(look.light)
+    if look.light_dir is not None:
+        model.light_dir[:] = np.asarray(look.light_dir) / np.linalg.norm(look.light_dir)
+
+
+def apply_web_look(model: mujoco.MjModel) -> None:
+    """The one-camera corpus' look (``render.web_look``): :func:`apply_look` of ``LOOKS["web"]``."""
+    apply_look(model, LOOKS["web"])

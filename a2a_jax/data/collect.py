@@ -72,6 +72,7 @@ from a2a_jax.envs.registry import env_tasks
 from a2a_jax.progress import Progress
 from a2a_jax.prompts import corpus_captions, corpus_prompts, seen_tasks
 from a2a_jax.runs import LOCK_FILE, TMP_SUFFIX, output_lock, remove_temp_files
+from ports.corpus_views import ViewsConfig, episode_view, validate_views
 from ports.render import RenderConfig
 
 SOURCES = ("mjx", "reference")
@@ -108,6 +109,8 @@ class CollectConfig:
     action_repeat: int = setting(1, min=1)  # env steps per recorded step (an agent's: as in its run)
     # scripted experts' envs: "mjx" (our batched envs, any physics.backend) | "reference" (metaworld's own on CPU)
     source: str = setting("mjx", choices=SOURCES)
+    # source=reference: each episode's camera, look and action noise (ports.corpus_views; off while views.looks is empty)
+    views: ViewsConfig = ViewsConfig()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -147,6 +150,13 @@ def validate(cfg: CollectConfig) -> None:
         if cfg.agent or noisy or cfg.physics != PhysicsConfig():
             raise ConfigError("source=reference rolls metaworld's scripted policies on CPU MuJoCo: no agent, no "
                               f"physics settings, p_expert 1.0 only (policies {noisy} are not)")
+    if cfg.views.enabled:
+        if cfg.source != "reference":
+            raise ConfigError("views (per-episode cameras and looks) need source=reference")
+        if (cfg.render.camera, cfg.render.camera_pos, cfg.render.web_look) != ("", None, False):
+            raise ConfigError("views replace render.camera, render.camera_pos and render.web_look; set "
+                              "render.camera='' render.camera_pos=null render.web_look=false")
+        validate_views(cfg.views)
     if not cfg.tasks or len(set(cfg.tasks)) != len(cfg.tasks):
         raise ConfigError(f"tasks must be a non-empty list without repeats, got {list(cfg.tasks)}")
     if cfg.agent:
@@ -212,6 +222,8 @@ def recorded_config(cfg: CollectConfig) -> dict:
     drop = {"agent": ("physics",), "reference": ("physics", "agent", "agent_step"), "mjx": ("agent", "agent_step", "action_repeat")}
     for key in drop["agent" if cfg.agent else cfg.source]:
         del values[key]
+    if not cfg.views.enabled:  # datasets collected before views existed keep their config
+        del values["views"]
     return json.loads(json.dumps(values))
 
 
@@ -323,6 +335,7 @@ class EpisodeSource:
     policy: Callable
     carry: Any = None
     jit: bool = True
+    record: Callable = mjx_state  # the per-frame state arrays a shard keeps
 
 
 @dataclasses.dataclass(frozen=True)
@@ -336,16 +349,23 @@ class AgentExpert:
     physics: Any  # the env physics the agent was trained on (its BackendConfig)
 
 
-def episode_source(cfg: CollectConfig, task: str, spec: PolicySpec, agent: AgentExpert | None = None) -> EpisodeSource:
-    """The env and policy of ``task``'s shards: the agent's, or MetaWorld's scripted expert mix.
-    Refuses episodes longer than the env allows."""
+def episode_source(cfg: CollectConfig, task: str, spec: PolicySpec, agent: AgentExpert | None = None,
+                   first_episode: int = 0) -> EpisodeSource:
+    """The env and policy of ``task``'s shards: the agent's, or MetaWorld's scripted expert mix;
+    with ``views``, env ``j`` shows the view of episode ``first_episode + j``. Refuses episodes
+    longer than the env allows."""
     if agent is not None:
         source = agent.source
     elif cfg.source == "reference":
-        from ports.metaworld_corpus import reference_envs
+        from ports.metaworld_corpus import reference_envs, view_record
 
         env = reference_envs(task, cfg.action_repeat)
-        source = EpisodeSource(env, env.policy, jit=False)
+        if cfg.views.enabled:
+            env.set_views([episode_view(cfg.views, task, first_episode + j, cfg.seed) for j in range(cfg.batch_size)])
+            source = EpisodeSource(env, env.policy, jit=False, record=view_record)
+        else:
+            env.set_views(None)
+            source = EpisodeSource(env, env.policy, jit=False)
     else:
         source = EpisodeSource(make_env(MetaWorldConfig(task=task, physics=cfg.physics)),
                                metaworld_policy(task, spec.p_expert))
@@ -454,10 +474,11 @@ def _collect(cfg: CollectConfig, root: pathlib.Path, log: Callable[[str], None],
             progress.phase(f"compiling {plan.task} (the first shard of a task compiles its env and policy)")
             compiled.add(plan.task)
         t0 = time.perf_counter()
-        source = episode_source(cfg, plan.task, plan.policy, agent)
+        source = episode_source(cfg, plan.task, plan.policy, agent, first_episode=plan.index * cfg.batch_size)
         arrays = run_episodes(source.env, source.policy, shard_key(cfg.seed, plan.task, plan.policy.name, plan.index),
                               cfg.batch_size, max_steps=cfg.max_steps, steps_after_success=cfg.steps_after_success,
-                              render=cfg.render, episodes=plan.episodes, carry=source.carry, jit_policy=source.jit)
+                              render=cfg.render, episodes=plan.episodes, carry=source.carry, jit_policy=source.jit,
+                              record=source.record)
         write_npz(root / plan.file, arrays, cfg.compress)
         done[plan.file] = shard_entry(plan, arrays, root / plan.file)
         write_manifest(root, build_manifest(cfg, plans, done))
