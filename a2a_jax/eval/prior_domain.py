@@ -1,0 +1,177 @@
+"""The stand-in prior in its own domain: is it a good video model of the tasks where it was
+trained, before anything is composed with it? (``a2a quickstart`` prints this first;
+``bench/prior_quality.py`` runs it alone.)
+
+Two held-out datasets of the paper's 14 tasks (``a2a collect`` of the prior's corpus config
+``corpus`` with another ``seed``, ``episodes`` expert episodes per task):
+
+* **own views**: the corpus' own cameras and looks (for a corpus with per-episode views, new
+  draws of the same distribution);
+* **held-out view**: one camera pose the corpus was not rendered from (``heldout_view``, a
+  fixed free camera of :mod:`ports.corpus_views`, look ``web``).
+
+On ``clips`` real clips (1 + 8 frames) per task and dataset, the pixel MSE (0-1 scale) to the
+real frames 1..8 of:
+
+* **prior**: the clip's latents noised to ``noise_level`` and denoised in ``num_steps`` DDIM
+  steps by the prior (its caption, guidance ``guidance``, conditioned on frame 0);
+* **wrong caption**: the same with the next task's caption (what its text adds);
+* **no motion**: frame 0 through the codec, held for every frame;
+* **codec floor**: the clip through the codec (what any model's frames can reach).
+
+Acceptance rule of a shipped prior (:func:`acceptance`): in each dataset, the prior's error is
+below no motion's on every task, and its mean below its wrong-caption self's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from a2a_jax.config import ConfigError, load_config, setting, to_dict
+from a2a_jax.report import markdown_table
+from a2a_jax.runs import atomic_write_text
+from ports.corpus_views import ViewsConfig
+
+COLUMNS = ("prior", "wrong caption", "no motion", "codec floor")
+HELDOUT_VIEW = ViewsConfig(looks=("web",), random_poses=1.0, lookat_jitter=0.0, azimuth=(200.0, 200.0),
+                           elevation=(-25.0, -25.0), distance=(1.0, 1.0))
+
+
+@dataclasses.dataclass(frozen=True)
+class PriorDomainConfig:
+    corpus: str = "collect_corpus"  # the collect config (name or path) of the prior's training corpus
+    seed: int = 1  # held-out episodes: another collection seed than the corpus'
+    episodes: int = setting(3, min=1)  # expert episodes per task and dataset
+    clips: int = setting(8, min=1)  # real clips per task and dataset
+    noise_level: int = setting(700, min=1, max=999)
+    num_steps: int = setting(10, min=1)  # DDIM steps of the continued denoising
+    guidance: float = 2.5
+    heldout_view: ViewsConfig = HELDOUT_VIEW  # the camera pose (and look) the corpus was not rendered from
+
+
+def prior_tasks() -> tuple[str, ...]:
+    """The paper's 14 MetaWorld tasks, seen ones first."""
+    from a2a_jax.prompts import prompt_table
+
+    table = [p for p in prompt_table().values() if p.domain == "metaworld"]
+    return tuple(p.task for p in table if p.seen) + tuple(p.task for p in table if not p.seen)
+
+
+def heldout_configs(cfg: PriorDomainConfig, out: pathlib.Path) -> dict[str, object]:
+    """``{"own views": CollectConfig, "held-out view": CollectConfig}`` of the two held-out datasets under ``out``."""
+    from a2a_jax.data.collect import CollectConfig, PolicySpec
+
+    base = load_config(CollectConfig, cfg.corpus)
+    if base.source != "reference":
+        raise ConfigError(f"prior_domain.corpus={cfg.corpus!r} is not a corpus config (source: reference)")
+    if base.seed == cfg.seed:
+        raise ConfigError(f"prior_domain.seed={cfg.seed} is the corpus' own seed; held-out episodes need another")
+    own = dataclasses.replace(base, out=str(out / "own_views"), tasks=prior_tasks(), seed=cfg.seed,
+                              policies=(PolicySpec("expert", 1.0, cfg.episodes),), batch_size=cfg.episodes)
+    held = dataclasses.replace(own, out=str(out / "heldout_view"), views=cfg.heldout_view, render=dataclasses.replace(
+        base.render, camera="", camera_pos=None, web_look=False))
+    return {"own views": own, "held-out view": held}
+
+
+def domain_errors(prior, root: str | pathlib.Path, cfg: PriorDomainConfig) -> dict[str, dict[str, float]]:
+    """``{task: {column: pixel MSE}}`` (:data:`COLUMNS`) on ``cfg.clips`` clips per task of the dataset at ``root``."""
+    from a2a_jax.data.loaders import Demos, clip_frame_indices
+    from a2a_jax.diffusion.sampling import continued_denoising
+    from a2a_jax.eval.miniature import pixel_mse
+    from a2a_jax.prompts import corpus_captions
+
+    score, codec = prior.score_model, prior.codec
+
+    def guided(x, t, cond):
+        c, u = score.pair_fn(x, t, cond)
+        return u + cfg.guidance * (c - u)
+
+    @jax.jit
+    def denoise(x0, cond, key):
+        return continued_denoising(guided, score.schedule, x0, cond, key=key, noise_level=cfg.noise_level,
+                                   num_steps=cfg.num_steps)[0]
+
+    tasks = prior_tasks()
+    eps = Demos(root).episodes(tasks)
+    captions = corpus_captions()
+    out = {}
+    for i, task in enumerate(tasks):
+        frames, length = eps.frames[eps.task == task], eps.length[eps.task == task]
+        rng = np.random.default_rng(i)
+        ep = rng.integers(0, len(length), cfg.clips)
+        real = frames[ep[:, None], clip_frame_indices(rng, length[ep], 1 + prior.config.model.frames)]
+        z = codec.encode(jnp.asarray(real))
+        decoded = np.asarray(codec.decode(z))
+        key = jax.random.key(i)
+        with_frame0 = lambda pred: np.concatenate([decoded[:, :1], np.asarray(codec.decode(pred))], 1)
+        videos = {"prior": with_frame0(denoise(z[:, 1:], prior.cond([captions[task]] * cfg.clips, z[:, 0]), key)),
+                  "wrong caption": with_frame0(denoise(z[:, 1:], prior.cond(
+                      [captions[tasks[(i + 1) % len(tasks)]]] * cfg.clips, z[:, 0]), key)),
+                  "no motion": np.repeat(decoded[:, :1], real.shape[1], axis=1), "codec floor": decoded}
+        out[task] = {name: pixel_mse(video, real) for name, video in videos.items()}
+    return out
+
+
+def acceptance(results: dict[str, dict[str, dict[str, float]]]) -> tuple[bool, str]:
+    """(passed, verdict line) of the rule in the module doc over ``{dataset: domain_errors}``."""
+    parts, passed = [], True
+    for name, errors in results.items():
+        worse = [t for t, e in errors.items() if not e["prior"] < e["no motion"]]
+        prior, wrong = (float(np.mean([e[k] for e in errors.values()])) for k in ("prior", "wrong caption"))
+        ok = not worse and prior < wrong
+        passed &= ok
+        parts.append(f"{name}: beats no motion on {len(errors) - len(worse)}/{len(errors)} tasks"
+                     + (f" (not on {', '.join(worse)})" if worse else "")
+                     + f", mean {prior:.4f} vs {wrong:.4f} with a wrong caption ({'better' if prior < wrong else 'not better'})")
+    return passed, f"prior acceptance: {'PASS' if passed else 'FAIL'} — " + "; ".join(parts)
+
+
+def domain_tables(results: dict[str, dict[str, dict[str, float]]], seen: tuple[str, ...]) -> str:
+    """One markdown table per dataset: tasks x :data:`COLUMNS` + seen / unseen means."""
+    blocks = []
+    for name, errors in results.items():
+        rows = [("task", "split", *COLUMNS)]
+        split = {t: "seen" if t in seen else "unseen" for t in errors}
+        rows += [(t, split[t], *(f"{e[c]:.4f}" for c in COLUMNS)) for t, e in errors.items()]
+        for s in ("seen", "unseen"):
+            group = [e for t, e in errors.items() if split[t] == s]
+            if group:
+                rows.append((f"mean ({len(group)} tasks)", s, *(f"{np.mean([e[c] for e in group]):.4f}" for c in COLUMNS)))
+        blocks.append(f"### {name}\n\n" + markdown_table(rows))
+    return "\n\n".join(blocks)
+
+
+def prior_domain_report(cfg: PriorDomainConfig, prior_path: str, prior, out: pathlib.Path,
+                        log: Callable[[str], None] = print) -> str:
+    """Collects (or resumes) the two held-out datasets under ``out``, measures the prior on them
+    (kept in ``out/errors.json`` while the prior and ``cfg`` are the same) and returns the
+    markdown: the section title, one table per dataset, the verdict line."""
+    from a2a_jax.data.collect import collect
+    from a2a_jax.prior import prior_digest
+    from a2a_jax.prompts import seen_tasks
+
+    settings = json.loads(json.dumps({"config": to_dict(cfg), "prior": prior_digest(prior_path)}))
+    cache = out / "errors.json"
+    saved = json.loads(cache.read_text()) if cache.is_file() else {}
+    if saved.get("settings") == settings:
+        log(f"[prior domain] reusing {cache}")
+        results = saved["results"]
+    else:
+        results = {}
+        for name, collect_cfg in heldout_configs(cfg, out).items():
+            collect(collect_cfg, log=log)
+            results[name] = domain_errors(prior, collect_cfg.out, cfg)
+            log(f"[prior domain] {name}: measured on {collect_cfg.out}")
+        atomic_write_text(cache, json.dumps({"settings": settings, "results": results}, indent=1))
+    _, verdict = acceptance(results)
+    return (f"## The prior in its own domain: continued-denoising pixel MSE to the real frames on held-out corpus "
+            f"episodes (seed {cfg.seed}, {cfg.clips} clips per task; noise level {cfg.noise_level}, {cfg.num_steps} "
+            f"DDIM steps, guidance {cfg.guidance}; lower is better; prior step {prior.step})\n\n"
+            + domain_tables(results, seen_tasks()) + "\n\n" + verdict)
