@@ -16,6 +16,7 @@ from a2a_jax.config import load_config
 from a2a_jax.errors import UserError
 from a2a_jax.eval import miniature
 from a2a_jax.eval.miniature import METHODS, MiniatureConfig, run_miniature
+from a2a_jax.eval.prior_domain import PriorDomainConfig
 from a2a_jax.prior import PriorConfig, init_prior, save_prior
 from a2a_jax.train.indomain import IndomainTrainConfig
 from ports.render import RenderConfig
@@ -34,6 +35,7 @@ def tiny_config(out_dir, prior, indomain="indomain_tiny") -> MiniatureConfig:
         planning=miniature.PlanningConfig(seeds=(0,), rollouts=4, max_steps=3, actions_per_plan=2, ddim_steps=2),  # 4 envs
         scores=miniature.ScoresConfig(seeds=(0, 1), episodes=1, clips=2,
                                       continued=miniature.ContinuedConfig(num_steps=2)),
+        prior_domain=PriorDomainConfig(tasks=("door-close",), episodes=1, clips=2, num_steps=2),
         workers=2, out_dir=str(out_dir))  # two worker processes, as on a 2-core CPU
 
 
@@ -69,8 +71,10 @@ def test_first_run_writes_every_table_cell_and_the_gifs(first_run):
     for task in cfg.tasks:  # the codec's error is below holding the first frame (the clips move)
         assert 0.0 < floor[task]["continued_mse"]["0"] < still[task]["continued_mse"]["0"]
     md = result["markdown"]
-    for title in ("Visual planning", "Policy discrimination", "Continued denoising"):
+    for title in ("The prior in its own domain", "Visual planning", "Policy discrimination", "Continued denoising"):
         assert title in md
+    assert md.index("The prior in its own domain") < md.index("Visual planning")  # printed first
+    assert "prior acceptance: FAIL" in md  # an untrained prior fails it
     assert (miniature.pathlib.Path(cfg.out_dir) / "table.md").read_text().strip() == md.strip()
 
 

@@ -47,6 +47,7 @@ from a2a_jax.errors import UserError
 from a2a_jax.eval.generate import ContinuedConfig
 from a2a_jax.eval.plan import EvalPlanConfig, PlanMethod
 from a2a_jax.eval.plan_tables import mean_std_cell, sample_std
+from a2a_jax.eval.prior_domain import PriorDomainConfig, prior_domain_report
 from a2a_jax.report import markdown_table
 from a2a_jax.runs import atomic_write_text
 from a2a_jax.workers import Job, run_jobs, worker_count
@@ -110,6 +111,8 @@ class MiniatureConfig:
     methods: tuple[str, ...] = setting(tuple(METHODS), choices=tuple(METHODS))  # table rows
     planning: PlanningConfig = PlanningConfig()
     scores: ScoresConfig = ScoresConfig()
+    # the prior's own-domain table (a2a_jax.eval.prior_domain), printed first; corpus: the prior's corpus config
+    prior_domain: PriorDomainConfig = PriorDomainConfig()
     workers: int = setting(0, min=0)  # processes sharing the stages and cells (0: a CPU's cores up to 4, else 1)
     out_dir: str = "outputs/quickstart"  # every stage's folder, table.md
 
@@ -557,6 +560,8 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     out = pathlib.Path(cfg.out_dir)
     prior_path, prior = resolve_prior(cfg)
     say = lambda m: log(f"[quickstart] {m}")
+    domain = prior_domain_report(cfg.prior_domain, prior_path, prior, out / "prior_domain", say)
+    log(domain)
     settings = stage_settings(cfg, prior_path, prior, out)
     stages = {name: Stage(out / name, settings[name]) for name in STAGES
               if name != "prior_finetuned" or "finetune" in cfg.methods}
@@ -608,6 +613,7 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     scores.update(reference_errors(cfg, prior.codec, Demos(out / "demos"), indomain_config(cfg, out).model.frames + 1))
     ev.mark(True)
     text = "\n\n".join([
+        domain,
         "## Visual planning (closed loop)\n\n" + markdown(plan),
         "## Policy discrimination: TADPoLe margin, expert − suboptimal (mean per-step reward; > 0 ranks the "
         "expert first)\n\n" + score_table(scores, cfg, "margin", "margin w/", "+.3f"),

@@ -15,7 +15,7 @@ real frames 1..8 of:
 
 * **prior**: the clip's latents noised to ``noise_level`` and denoised in ``num_steps`` DDIM
   steps by the prior (its caption, guidance ``guidance``, conditioned on frame 0);
-* **wrong caption**: the same with the next task's caption (what its text adds);
+* **wrong caption**: the same with the next task's caption (in ``tasks``, then the 14; what its text adds);
 * **no motion**: frame 0 through the codec, held for every frame;
 * **codec floor**: the clip through the codec (what any model's frames can reach).
 
@@ -47,6 +47,7 @@ HELDOUT_VIEW = ViewsConfig(looks=("web",), random_poses=1.0, lookat_jitter=0.0, 
 @dataclasses.dataclass(frozen=True)
 class PriorDomainConfig:
     corpus: str = "collect_corpus"  # the collect config (name or path) of the prior's training corpus
+    tasks: tuple[str, ...] = ()  # () = the paper's 14 MetaWorld tasks (prior_tasks())
     seed: int = 1  # held-out episodes: another collection seed than the corpus'
     episodes: int = setting(3, min=1)  # expert episodes per task and dataset
     clips: int = setting(8, min=1)  # real clips per task and dataset
@@ -64,8 +65,13 @@ def prior_tasks() -> tuple[str, ...]:
     return tuple(p.task for p in table if p.seen) + tuple(p.task for p in table if not p.seen)
 
 
-def heldout_configs(cfg: PriorDomainConfig, out: pathlib.Path) -> dict[str, object]:
-    """``{"own views": CollectConfig, "held-out view": CollectConfig}`` of the two held-out datasets under ``out``."""
+def domain_tasks(cfg: PriorDomainConfig) -> tuple[str, ...]:
+    return cfg.tasks or prior_tasks()
+
+
+def heldout_configs(cfg: PriorDomainConfig, out: pathlib.Path, frame_size: int) -> dict[str, object]:
+    """``{"own views": CollectConfig, "held-out view": CollectConfig}`` of the two held-out datasets
+    under ``out``, at the prior's ``frame_size``."""
     from a2a_jax.data.collect import CollectConfig, PolicySpec
 
     base = load_config(CollectConfig, cfg.corpus)
@@ -73,10 +79,11 @@ def heldout_configs(cfg: PriorDomainConfig, out: pathlib.Path) -> dict[str, obje
         raise ConfigError(f"prior_domain.corpus={cfg.corpus!r} is not a corpus config (source: reference)")
     if base.seed == cfg.seed:
         raise ConfigError(f"prior_domain.seed={cfg.seed} is the corpus' own seed; held-out episodes need another")
-    own = dataclasses.replace(base, out=str(out / "own_views"), tasks=prior_tasks(), seed=cfg.seed,
-                              policies=(PolicySpec("expert", 1.0, cfg.episodes),), batch_size=cfg.episodes)
+    own = dataclasses.replace(base, out=str(out / "own_views"), tasks=domain_tasks(cfg), seed=cfg.seed,
+                              policies=(PolicySpec("expert", 1.0, cfg.episodes),), batch_size=cfg.episodes,
+                              render=dataclasses.replace(base.render, height=frame_size, width=frame_size))
     held = dataclasses.replace(own, out=str(out / "heldout_view"), views=cfg.heldout_view, render=dataclasses.replace(
-        base.render, camera="", camera_pos=None, web_look=False))
+        own.render, camera="", camera_pos=None, web_look=False))
     return {"own views": own, "held-out view": held}
 
 
@@ -98,9 +105,11 @@ def domain_errors(prior, root: str | pathlib.Path, cfg: PriorDomainConfig) -> di
         return continued_denoising(guided, score.schedule, x0, cond, key=key, noise_level=cfg.noise_level,
                                    num_steps=cfg.num_steps)[0]
 
-    tasks = prior_tasks()
+    tasks = domain_tasks(cfg)
     eps = Demos(root).episodes(tasks)
     captions = corpus_captions()
+    order = list(dict.fromkeys(tasks + prior_tasks()))
+    wrong = {t: order[(order.index(t) + 1) % len(order)] for t in tasks}  # the next task's caption
     out = {}
     for i, task in enumerate(tasks):
         frames, length = eps.frames[eps.task == task], eps.length[eps.task == task]
@@ -112,8 +121,7 @@ def domain_errors(prior, root: str | pathlib.Path, cfg: PriorDomainConfig) -> di
         key = jax.random.key(i)
         with_frame0 = lambda pred: np.concatenate([decoded[:, :1], np.asarray(codec.decode(pred))], 1)
         videos = {"prior": with_frame0(denoise(z[:, 1:], prior.cond([captions[task]] * cfg.clips, z[:, 0]), key)),
-                  "wrong caption": with_frame0(denoise(z[:, 1:], prior.cond(
-                      [captions[tasks[(i + 1) % len(tasks)]]] * cfg.clips, z[:, 0]), key)),
+                  "wrong caption": with_frame0(denoise(z[:, 1:], prior.cond([captions[wrong[task]]] * cfg.clips, z[:, 0]), key)),
                   "no motion": np.repeat(decoded[:, :1], real.shape[1], axis=1), "codec floor": decoded}
         out[task] = {name: pixel_mse(video, real) for name, video in videos.items()}
     return out
@@ -165,7 +173,7 @@ def prior_domain_report(cfg: PriorDomainConfig, prior_path: str, prior, out: pat
         results = saved["results"]
     else:
         results = {}
-        for name, collect_cfg in heldout_configs(cfg, out).items():
+        for name, collect_cfg in heldout_configs(cfg, out, prior.config.frame_size).items():
             collect(collect_cfg, log=log)
             results[name] = domain_errors(prior, collect_cfg.out, cfg)
             log(f"[prior domain] {name}: measured on {collect_cfg.out}")
