@@ -45,6 +45,7 @@ from a2a_jax.data.collect import CollectConfig, PolicySpec
 from a2a_jax.diffusion.sampling import SamplerConfig
 from a2a_jax.errors import UserError
 from a2a_jax.eval.generate import ContinuedConfig
+from a2a_jax.eval.paired import paired_report
 from a2a_jax.eval.plan import EvalPlanConfig, PlanMethod
 from a2a_jax.eval.plan_tables import mean_std_cell, sample_std
 from a2a_jax.eval.prior_domain import PriorDomainConfig, prior_domain_report
@@ -615,6 +616,8 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     text = "\n\n".join([
         domain,
         "## Visual planning (closed loop)\n\n" + markdown(plan),
+        paired_report(rows, cfg.seen_tasks, cfg.unseen_tasks, base=METHODS["indomain"],
+                      methods=(METHODS["ipa"], METHODS["pa"]), claim=METHODS["ipa"]),
         "## Policy discrimination: TADPoLe margin, expert − suboptimal (mean per-step reward; > 0 ranks the "
         "expert first)\n\n" + score_table(scores, cfg, "margin", "margin w/", "+.3f"),
         f"## Continued denoising: pixel MSE to the real frames (noise level {cfg.scores.continued.noise_level}, "
