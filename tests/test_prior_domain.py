@@ -11,9 +11,11 @@ import pytest
 from a2a_jax.config import ConfigError
 from a2a_jax.eval.prior_domain import (
     COLUMNS,
+    MOTION,
     PriorDomainConfig,
     acceptance,
     heldout_configs,
+    motion,
     prior_domain_report,
     prior_tasks,
 )
@@ -73,9 +75,17 @@ def test_report_measures_both_datasets_and_reuses_them(tmp_path):
     saved = __import__("json").loads((tmp_path / "pd" / "errors.json").read_text())["results"]
     for name in ("own views", "held-out view"):
         e = saved[name]["drawer-open"]
-        assert set(e) == set(COLUMNS) and all(0.0 < v < 1.0 for v in e.values())
+        assert set(e) == set(COLUMNS + MOTION) and all(0.0 < v < 1.0 for v in e.values())
         assert e["codec floor"] < e["no motion"]  # the clips move
         assert e["prior"] != e["wrong caption"]  # the caption reaches the model
     assert not np.isclose(saved["own views"]["drawer-open"]["no motion"], saved["held-out view"]["drawer-open"]["no motion"])
     again = prior_domain_report(cfg, str(path), prior, tmp_path / "pd", logs.append)
     assert again == text and any("reusing" in m for m in logs)
+
+
+def test_motion_is_the_mean_change_from_frame_0():
+    video = np.zeros((2, 3, 4, 4, 3), np.uint8)
+    video[:, 1] = 51  # 0.2 of full scale
+    video[:, 2, :2] = 255  # half the pixels at full scale
+    assert motion(video) == pytest.approx((0.2 + 0.5) / 2)
+    assert motion(video[:, :1].repeat(3, axis=1)) == 0.0

@@ -71,8 +71,11 @@ def test_first_run_writes_every_table_cell_and_the_gifs(first_run):
     for task in cfg.tasks:  # the codec's error is below holding the first frame (the clips move)
         assert 0.0 < floor[task]["continued_mse"]["0"] < still[task]["continued_mse"]["0"]
     md = result["markdown"]
-    for title in ("The prior in its own domain", "Visual planning", "Policy discrimination", "Continued denoising"):
+    for title in ("The prior in its own domain", "Visual planning", "Paired differences", "Policy discrimination",
+                  "Continued denoising"):
         assert title in md
+    verdicts = [line for line in md.splitlines() if line.startswith("verdict: ")]
+    assert len(verdicts) == 1 and "on the unseen tasks" in verdicts[0] and "4 paired rollouts" in verdicts[0]
     assert md.index("The prior in its own domain") < md.index("Visual planning")  # printed first
     assert "prior acceptance: FAIL" in md  # an untrained prior fails it
     assert (miniature.pathlib.Path(cfg.out_dir) / "table.md").read_text().strip() == md.strip()

@@ -19,6 +19,10 @@ real frames 1..8 of:
 * **no motion**: frame 0 through the codec, held for every frame;
 * **codec floor**: the clip through the codec (what any model's frames can reach).
 
+Beside them, the motion in the clips (:func:`motion`: mean |frame_i − frame_0|, 0-1 scale) of the
+real clips through the codec and of the prior's denoised ones: a prior whose clips barely move
+scores close to no motion without modelling the task.
+
 Acceptance rule of a shipped prior (:func:`acceptance`): in each dataset, the prior's error is
 below no motion's on every task, and its mean below its wrong-caption self's.
 """
@@ -40,6 +44,7 @@ from a2a_jax.runs import atomic_write_text
 from ports.corpus_views import ViewsConfig
 
 COLUMNS = ("prior", "wrong caption", "no motion", "codec floor")
+MOTION = ("real motion", "prior motion")
 HELDOUT_VIEW = ViewsConfig(looks=("web",), random_poses=1.0, lookat_jitter=0.0, azimuth=(200.0, 200.0),
                            elevation=(-25.0, -25.0), distance=(1.0, 1.0))
 
@@ -88,7 +93,8 @@ def heldout_configs(cfg: PriorDomainConfig, out: pathlib.Path, frame_size: int) 
 
 
 def domain_errors(prior, root: str | pathlib.Path, cfg: PriorDomainConfig) -> dict[str, dict[str, float]]:
-    """``{task: {column: pixel MSE}}`` (:data:`COLUMNS`) on ``cfg.clips`` clips per task of the dataset at ``root``."""
+    """``{task: {column: pixel MSE}}`` (:data:`COLUMNS`, and the :data:`MOTION` columns) on ``cfg.clips``
+    clips per task of the dataset at ``root``."""
     from a2a_jax.data.loaders import Demos, clip_frame_indices
     from a2a_jax.diffusion.sampling import continued_denoising
     from a2a_jax.eval.miniature import pixel_mse
@@ -124,7 +130,14 @@ def domain_errors(prior, root: str | pathlib.Path, cfg: PriorDomainConfig) -> di
                   "wrong caption": with_frame0(denoise(z[:, 1:], prior.cond([captions[wrong[task]]] * cfg.clips, z[:, 0]), key)),
                   "no motion": np.repeat(decoded[:, :1], real.shape[1], axis=1), "codec floor": decoded}
         out[task] = {name: pixel_mse(video, real) for name, video in videos.items()}
+        out[task].update({"real motion": motion(decoded), "prior motion": motion(videos["prior"])})
     return out
+
+
+def motion(video: np.ndarray) -> float:
+    """Mean |frame_i − frame_0| over frames 1.. of uint8 ``video`` (B, F, H, W, 3), 0-1 scale."""
+    v = np.asarray(video, np.float32) / 255.0
+    return float(np.abs(v[:, 1:] - v[:, :1]).mean())
 
 
 def acceptance(results: dict[str, dict[str, dict[str, float]]]) -> tuple[bool, str]:
@@ -142,16 +155,17 @@ def acceptance(results: dict[str, dict[str, dict[str, float]]]) -> tuple[bool, s
 
 
 def domain_tables(results: dict[str, dict[str, dict[str, float]]], seen: tuple[str, ...]) -> str:
-    """One markdown table per dataset: tasks x :data:`COLUMNS` + seen / unseen means."""
+    """One markdown table per dataset: tasks x (:data:`COLUMNS`, :data:`MOTION`) + seen / unseen means."""
     blocks = []
     for name, errors in results.items():
-        rows = [("task", "split", *COLUMNS)]
+        rows = [("task", "split", *COLUMNS, *MOTION)]
         split = {t: "seen" if t in seen else "unseen" for t in errors}
-        rows += [(t, split[t], *(f"{e[c]:.4f}" for c in COLUMNS)) for t, e in errors.items()]
+        rows += [(t, split[t], *(f"{e[c]:.4f}" for c in COLUMNS + MOTION)) for t, e in errors.items()]
         for s in ("seen", "unseen"):
             group = [e for t, e in errors.items() if split[t] == s]
             if group:
-                rows.append((f"mean ({len(group)} tasks)", s, *(f"{np.mean([e[c] for e in group]):.4f}" for c in COLUMNS)))
+                rows.append((f"mean ({len(group)} tasks)", s,
+                             *(f"{np.mean([e[c] for e in group]):.4f}" for c in COLUMNS + MOTION)))
         blocks.append(f"### {name}\n\n" + markdown_table(rows))
     return "\n\n".join(blocks)
 
