@@ -179,7 +179,8 @@ def prior_domain_report(cfg: PriorDomainConfig, prior_path: str, prior, out: pat
     from a2a_jax.prior import prior_digest
     from a2a_jax.prompts import seen_tasks
 
-    settings = json.loads(json.dumps({"config": to_dict(cfg), "prior": prior_digest(prior_path)}))
+    settings = json.loads(json.dumps({"config": to_dict(cfg), "prior": prior_digest(prior_path),
+                                      "columns": COLUMNS + MOTION}))
     cache = out / "errors.json"
     saved = json.loads(cache.read_text()) if cache.is_file() else {}
     if saved.get("settings") == settings:
