@@ -331,10 +331,12 @@ def train_prior(cfg: PriorTrainConfig, overrides: Sequence[str] = ()) -> Prior:
     return prior
 
 
-def export_checkpoint(run_dir: str | pathlib.Path, out: str | pathlib.Path, step: int | None = None) -> Prior:
+def export_checkpoint(run_dir: str | pathlib.Path, out: str | pathlib.Path, step: int | None = None,
+                      codec_factor: int = PriorConfig.codec_factor) -> Prior:
     """A prior folder at ``out`` from checkpoint ``step`` (default: the newest) of an ``a2a
     train-prior`` run in ``run_dir`` (EMA weights, the run's training log up to now), e.g. to plan
-    with a prior whose training is still going on. The codec factor is :class:`PriorConfig`'s."""
+    with a prior whose training is still going on; ``codec_factor`` as the run's ``prior.codec_factor``
+    (the run folder does not record it)."""
     from a2a_jax.train.indomain import load_indomain
 
     run_dir = pathlib.Path(run_dir)
@@ -345,9 +347,8 @@ def export_checkpoint(run_dir: str | pathlib.Path, out: str | pathlib.Path, step
         if step is None:
             raise UserError(f"{run_dir / 'checkpoints'} holds no checkpoint; train first (a2a train-prior out_dir={run_dir})")
     _, params, tcfg = load_indomain(run_dir, step)
-    factor = PriorConfig.codec_factor
-    cfg = PriorConfig(model=tcfg.model, schedule=tcfg.schedule, frame_size=tcfg.model.latent_size * factor,
-                      codec_factor=factor, text_len=tcfg.data.synthetic_text_len)
+    cfg = PriorConfig(model=tcfg.model, schedule=tcfg.schedule, frame_size=tcfg.model.latent_size * codec_factor,
+                      codec_factor=codec_factor, text_len=tcfg.data.synthetic_text_len)
     prior = Prior(cfg, params, int(step))
     save_prior(prior, out)
     if (run_dir / LOG_FILE).is_file():

@@ -469,6 +469,13 @@ def resolve_prior(cfg: MiniatureConfig):
     if (cfg.render.height, cfg.render.width) != (size, size):
         raise UserError(f"render is {cfg.render.height}x{cfg.render.width}, the prior {path} codes {size}x{size} frames; "
                         f"set render.height={size} render.width={size}")
+    from a2a_jax.train.indomain import IndomainTrainConfig
+
+    latent, mine = prior.config.model.latent_size, load_config(IndomainTrainConfig, cfg.indomain).model.latent_size
+    if mine != latent:
+        raise UserError(f"the in-domain model ({cfg.indomain}) plans {mine}x{mine} latents, the prior {path} "
+                        f"{latent}x{latent}; pass indomain= a config with model.latent_size: {latent} "
+                        f"(e.g. indomain_miniature32 for a 32x32 prior)")
     return path, prior
 
 
