@@ -120,3 +120,9 @@ def test_bad_values_are_refused_before_any_work(tmp_path):
     with pytest.raises(UserError, match="no_prior"):
         run_miniature(cfg)
     assert not (tmp_path / "out").exists()
+
+
+def test_an_indomain_model_of_another_latent_size_is_refused(first_run):
+    cfg, _ = first_run
+    with pytest.raises(UserError, match=r"plans 16x16 latents, the prior .* 8x8; pass indomain= a config with model.latent_size: 8"):
+        run_miniature(dataclasses.replace(cfg, indomain="indomain_miniature"))
