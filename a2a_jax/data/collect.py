@@ -23,6 +23,9 @@ collection such as the prior's corpus, ``configs/collect_corpus.yaml``), p_exper
 ``action_repeat`` k records every k-th env step, each action (the script's at the recorded
 frame) held for k env steps.
 Tasks outside the paper's prompt table are captioned from ``configs/corpus_captions.yaml``.
+With ``views`` (source=reference only) each episode has its own camera, look and action noise
+(``ports/corpus_views.py``; the web-like corpus, ``configs/collect_corpus_web.yaml``), recorded
+per frame in the shard.
 
 Resume: rerunning the same config skips shards the manifest lists (checksum verified) and
 collects the rest; a shard whose checksum fails stops the run with an error naming it.

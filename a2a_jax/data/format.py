@@ -15,6 +15,9 @@ same bytes. ``E`` episodes, ``T`` = the longest episode's env steps in the shard
     success  bool    (E, T)             success flag after step t
     length   int32   (E,)               env steps of each episode; frames 0..length valid
     obs, qpos, qvel, mocap_pos, mocap_quat   (E, T+1, ...) float32, the state at each frame
+    cam_pos, cam_dir float32 (E, T+1, 3), look uint8 (E, T+1)   only with per-episode views
+        (a corpus' ``views``, ports/corpus_views.py): the camera's position and unit viewing
+        direction and the look (index into ports.metaworld_corpus.LOOK_NAMES) of each frame
 
 Entries past an episode's ``length`` are zeros (padding).
 
