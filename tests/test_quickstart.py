@@ -16,6 +16,7 @@ from a2a_jax.config import load_config
 from a2a_jax.errors import UserError
 from a2a_jax.eval import miniature
 from a2a_jax.eval.miniature import METHODS, MiniatureConfig, run_miniature
+from a2a_jax.eval.prior_domain import PriorDomainConfig
 from a2a_jax.grid import GridConfig
 from a2a_jax.prior import PriorConfig, init_prior, save_prior
 from a2a_jax.train.indomain import IndomainTrainConfig
@@ -35,6 +36,7 @@ def tiny_config(out_dir, prior, indomain="indomain_tiny") -> MiniatureConfig:
         planning=miniature.PlanningConfig(seeds=(0,), rollouts=4, max_steps=3, actions_per_plan=2, ddim_steps=2),  # 4 envs
         scores=miniature.ScoresConfig(seeds=(0, 1), episodes=1, clips=2,
                                       continued=miniature.ContinuedConfig(num_steps=2)),
+        prior_domain=PriorDomainConfig(tasks=("door-close",), episodes=1, clips=2, num_steps=2),
         ray=GridConfig(workers=2), out_dir=str(out_dir))  # two Ray workers, as on a 2-core CPU
 
 
@@ -70,8 +72,13 @@ def test_first_run_writes_every_table_cell_and_the_gifs(first_run):
     for task in cfg.tasks:  # the codec's error is below holding the first frame (the clips move)
         assert 0.0 < floor[task]["continued_mse"]["0"] < still[task]["continued_mse"]["0"]
     md = result["markdown"]
-    for title in ("Visual planning", "Policy discrimination", "Continued denoising"):
+    for title in ("The prior in its own domain", "Visual planning", "Paired differences", "Policy discrimination",
+                  "Continued denoising"):
         assert title in md
+    verdicts = [line for line in md.splitlines() if line.startswith("verdict: ")]
+    assert len(verdicts) == 1 and "on the unseen tasks" in verdicts[0] and "4 paired rollouts" in verdicts[0]
+    assert md.index("The prior in its own domain") < md.index("Visual planning")  # printed first
+    assert "prior acceptance: FAIL" in md  # an untrained prior fails it
     assert (miniature.pathlib.Path(cfg.out_dir) / "table.md").read_text().strip() == md.strip()
 
 
@@ -114,3 +121,9 @@ def test_bad_values_are_refused_before_any_work(tmp_path):
     with pytest.raises(UserError, match="no_prior"):
         run_miniature(cfg)
     assert not (tmp_path / "out").exists()
+
+
+def test_an_indomain_model_of_another_latent_size_is_refused(first_run):
+    cfg, _ = first_run
+    with pytest.raises(UserError, match=r"plans 16x16 latents, the prior .* 8x8; pass indomain= a config with model.latent_size: 8"):
+        run_miniature(dataclasses.replace(cfg, indomain="indomain_miniature"))

@@ -23,6 +23,9 @@ collection such as the prior's corpus, ``configs/collect_corpus.yaml``), p_exper
 ``action_repeat`` k records every k-th env step, each action (the script's at the recorded
 frame) held for k env steps.
 Tasks outside the paper's prompt table are captioned from ``configs/corpus_captions.yaml``.
+With ``views`` (source=reference only) each episode has its own camera, look and action noise
+(``ports/corpus_views.py``; the web-like corpus, ``configs/collect_corpus_web.yaml``), recorded
+per frame in the shard.
 
 Resume: rerunning the same config skips shards the manifest lists (checksum verified) and
 collects the rest; a shard whose checksum fails stops the run with an error naming it.
@@ -72,6 +75,7 @@ from a2a_jax.envs.registry import env_tasks
 from a2a_jax.grid import Cell, GridConfig, run_grid
 from a2a_jax.prompts import corpus_captions, corpus_prompts, seen_tasks
 from a2a_jax.runs import LOCK_FILE, TMP_SUFFIX, output_lock, remove_temp_files
+from ports.corpus_views import ViewsConfig, episode_view, validate_views
 from ports.render import RenderConfig
 
 SOURCES = ("mjx", "reference")
@@ -108,6 +112,8 @@ class CollectConfig:
     action_repeat: int = setting(1, min=1)  # env steps per recorded step (an agent's: as in its run)
     # scripted experts' envs: "mjx" (our batched envs, any physics.backend) | "reference" (metaworld's own on CPU)
     source: str = setting("mjx", choices=SOURCES)
+    # source=reference: each episode's camera, look and action noise (ports.corpus_views; off while views.looks is empty)
+    views: ViewsConfig = ViewsConfig()
     # the shards over Ray workers (a2a_jax.grid, docs/cluster.md), e.g. ray.workers=2; each worker writes its shards,
     # this process the manifest; default: one after another in this process. Not part of the dataset's identity
     ray: GridConfig = GridConfig(workers=1)
@@ -150,6 +156,13 @@ def validate(cfg: CollectConfig) -> None:
         if cfg.agent or noisy or cfg.physics != PhysicsConfig():
             raise ConfigError("source=reference rolls metaworld's scripted policies on CPU MuJoCo: no agent, no "
                               f"physics settings, p_expert 1.0 only (policies {noisy} are not)")
+    if cfg.views.enabled:
+        if cfg.source != "reference":
+            raise ConfigError("views (per-episode cameras and looks) need source=reference")
+        if (cfg.render.camera, cfg.render.camera_pos, cfg.render.web_look) != ("", None, False):
+            raise ConfigError("views replace render.camera, render.camera_pos and render.web_look; set "
+                              "render.camera='' render.camera_pos=null render.web_look=false")
+        validate_views(cfg.views)
     if not cfg.tasks or len(set(cfg.tasks)) != len(cfg.tasks):
         raise ConfigError(f"tasks must be a non-empty list without repeats, got {list(cfg.tasks)}")
     if cfg.agent:
@@ -215,6 +228,8 @@ def recorded_config(cfg: CollectConfig) -> dict:
     drop = {"agent": ("physics",), "reference": ("physics", "agent", "agent_step"), "mjx": ("agent", "agent_step", "action_repeat")}
     for key in drop["agent" if cfg.agent else cfg.source]:
         del values[key]
+    if not cfg.views.enabled:  # datasets collected before views existed keep their config
+        del values["views"]
     return json.loads(json.dumps(values))
 
 
@@ -326,6 +341,7 @@ class EpisodeSource:
     policy: Callable
     carry: Any = None
     jit: bool = True
+    record: Callable = mjx_state  # the per-frame state arrays a shard keeps
 
 
 @dataclasses.dataclass(frozen=True)
@@ -339,16 +355,23 @@ class AgentExpert:
     physics: Any  # the env physics the agent was trained on (its BackendConfig)
 
 
-def episode_source(cfg: CollectConfig, task: str, spec: PolicySpec, agent: AgentExpert | None = None) -> EpisodeSource:
-    """The env and policy of ``task``'s shards: the agent's, or MetaWorld's scripted expert mix.
-    Refuses episodes longer than the env allows."""
+def episode_source(cfg: CollectConfig, task: str, spec: PolicySpec, agent: AgentExpert | None = None,
+                   first_episode: int = 0) -> EpisodeSource:
+    """The env and policy of ``task``'s shards: the agent's, or MetaWorld's scripted expert mix;
+    with ``views``, env ``j`` shows the view of episode ``first_episode + j``. Refuses episodes
+    longer than the env allows."""
     if agent is not None:
         source = agent.source
     elif cfg.source == "reference":
-        from ports.metaworld_corpus import reference_envs
+        from ports.metaworld_corpus import reference_envs, view_record
 
         env = reference_envs(task, cfg.action_repeat)
-        source = EpisodeSource(env, env.policy, jit=False)
+        if cfg.views.enabled:
+            env.set_views([episode_view(cfg.views, task, first_episode + j, cfg.seed) for j in range(cfg.batch_size)])
+            source = EpisodeSource(env, env.policy, jit=False, record=view_record)
+        else:
+            env.set_views(None)
+            source = EpisodeSource(env, env.policy, jit=False)
     else:
         source = EpisodeSource(make_env(MetaWorldConfig(task=task, physics=cfg.physics)),
                                metaworld_policy(task, spec.p_expert))
@@ -470,10 +493,11 @@ def collect_shard(cfg: CollectConfig, root: pathlib.Path, plan: ShardPlan, agent
                   log: Callable[[str], None]) -> tuple[dict, float]:
     """One shard, wherever it runs: its episodes written to ``root / plan.file``; ``(manifest entry, seconds)``."""
     t0 = time.perf_counter()
-    source = episode_source(cfg, plan.task, plan.policy, agent)
+    source = episode_source(cfg, plan.task, plan.policy, agent, first_episode=plan.index * cfg.batch_size)
     arrays = run_episodes(source.env, source.policy, shard_key(cfg.seed, plan.task, plan.policy.name, plan.index),
                           cfg.batch_size, max_steps=cfg.max_steps, steps_after_success=cfg.steps_after_success,
-                          render=cfg.render, episodes=plan.episodes, carry=source.carry, jit_policy=source.jit)
+                          render=cfg.render, episodes=plan.episodes, carry=source.carry, jit_policy=source.jit,
+                          record=source.record)
     write_npz(root / plan.file, arrays, cfg.compress)
     return shard_entry(plan, arrays, root / plan.file), time.perf_counter() - t0
 

@@ -45,8 +45,10 @@ from a2a_jax.data.collect import CollectConfig, PolicySpec
 from a2a_jax.diffusion.sampling import SamplerConfig
 from a2a_jax.errors import UserError
 from a2a_jax.eval.generate import ContinuedConfig
+from a2a_jax.eval.paired import paired_report
 from a2a_jax.eval.plan import EvalPlanConfig, PlanMethod
 from a2a_jax.eval.plan_tables import mean_std_cell, sample_std
+from a2a_jax.eval.prior_domain import PriorDomainConfig, prior_domain_report
 from a2a_jax.grid import Cell, GridConfig, run_grid
 from a2a_jax.report import markdown_table
 from a2a_jax.runs import atomic_write_text
@@ -110,6 +112,8 @@ class MiniatureConfig:
     methods: tuple[str, ...] = setting(tuple(METHODS), choices=tuple(METHODS))  # table rows
     planning: PlanningConfig = PlanningConfig()
     scores: ScoresConfig = ScoresConfig()
+    # the prior's own-domain table (a2a_jax.eval.prior_domain), printed first; corpus: the prior's corpus config
+    prior_domain: PriorDomainConfig = PriorDomainConfig()
     ray: GridConfig = GridConfig()  # the stages and cells over Ray workers (a2a_jax.grid; default: a CPU's cores up to 4, 1 on an accelerator)
     out_dir: str = "outputs/quickstart"  # every stage's folder, table.md
 
@@ -455,6 +459,13 @@ def resolve_prior(cfg: MiniatureConfig):
     if (cfg.render.height, cfg.render.width) != (size, size):
         raise UserError(f"render is {cfg.render.height}x{cfg.render.width}, the prior {path} codes {size}x{size} frames; "
                         f"set render.height={size} render.width={size}")
+    from a2a_jax.train.indomain import IndomainTrainConfig
+
+    latent, mine = prior.config.model.latent_size, load_config(IndomainTrainConfig, cfg.indomain).model.latent_size
+    if mine != latent:
+        raise UserError(f"the in-domain model ({cfg.indomain}) plans {mine}x{mine} latents, the prior {path} "
+                        f"{latent}x{latent}; pass indomain= a config with model.latent_size: {latent} "
+                        f"(e.g. indomain_miniature32 for a 32x32 prior)")
     return path, prior
 
 
@@ -549,6 +560,8 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     out = pathlib.Path(cfg.out_dir)
     prior_path, prior = resolve_prior(cfg)
     say = lambda m: log(f"[quickstart] {m}")
+    domain = prior_domain_report(cfg.prior_domain, prior_path, prior, out / "prior_domain", say)
+    log(domain)
     settings = stage_settings(cfg, prior_path, prior, out)
     stages = {name: Stage(out / name, settings[name]) for name in STAGES
               if name != "prior_finetuned" or "finetune" in cfg.methods}
@@ -599,7 +612,10 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     scores.update(reference_errors(cfg, prior.codec, Demos(out / "demos"), indomain_config(cfg, out).model.frames + 1))
     ev.mark(True)
     text = "\n\n".join([
+        domain,
         "## Visual planning (closed loop)\n\n" + markdown(plan),
+        paired_report(rows, cfg.seen_tasks, cfg.unseen_tasks, base=METHODS["indomain"],
+                      methods=(METHODS["ipa"], METHODS["pa"]), claim=METHODS["ipa"]),
         "## Policy discrimination: TADPoLe margin, expert − suboptimal (mean per-step reward; > 0 ranks the "
         "expert first)\n\n" + score_table(scores, cfg, "margin", "margin w/", "+.3f"),
         f"## Continued denoising: pixel MSE to the real frames (noise level {cfg.scores.continued.noise_level}, "
