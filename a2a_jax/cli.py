@@ -9,9 +9,11 @@ so ``a2a tasks`` does not pay for JAX compilation or torch imports. A failure th
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import importlib
 import os
+import pathlib
 import sys
 import traceback
 from typing import Callable
@@ -25,6 +27,7 @@ class Verb:
     config: str  # "module:ConfigClass" ("" for none)
     default: str  # the config it loads without config=
     summary: str  # one line
+    out: str = ""  # the config key of the folder it writes and locks ("": none, or a folder per run)
 
 
 VERBS: dict[str, Verb] = {
@@ -32,28 +35,28 @@ VERBS: dict[str, Verb] = {
     "demo": Verb("a2a_jax.envs.demo:cli_demo", "a2a_jax.envs.demo:DemoConfig", "demo",
                  "render a scripted-expert rollout to GIF/MP4, print success"),
     "collect": Verb("a2a_jax.rl.collect:cli_collect", "a2a_jax.data.collect:CollectConfig", "collect",
-                    "collect / resume a demonstration dataset (frames, actions, states)"),
+                    "collect / resume a demonstration dataset (frames, actions, states)", out="out"),
     "train-indomain": Verb("a2a_jax.train.indomain:cli_train_indomain", "a2a_jax.train.indomain:IndomainTrainConfig",
-                           "indomain", "train / resume the in-domain latent video model"),
+                           "indomain", "train / resume the in-domain latent video model", out="out_dir"),
     "train-prior": Verb("a2a_jax.prior:cli_train_prior", "a2a_jax.prior:PriorTrainConfig", "train_prior",
-                        "train / resume the stand-in prior on the corpus, export its folder"),
+                        "train / resume the stand-in prior on the corpus, export its folder", out="out_dir"),
     "train-idm": Verb("a2a_jax.planning.train_idm:cli_train_idm", "a2a_jax.planning.train_idm:IDMTrainConfig", "idm",
-                      "train / resume the inverse dynamics model (frame pair -> action)"),
+                      "train / resume the inverse dynamics model (frame pair -> action)", out="out_dir"),
     "finetune": Verb("a2a_jax.train.adaptation:cli_finetune", "a2a_jax.train.adaptation:FinetuneConfig", "finetune",
-                     "finetune / resume AnimateDiff's motion modules on in-domain clips"),
+                     "finetune / resume AnimateDiff's motion modules on in-domain clips", out="out_dir"),
     "dreambooth": Verb("a2a_jax.train.adaptation:cli_dreambooth", "a2a_jax.train.adaptation:DreamBoothConfig",
-                       "dreambooth", "train / resume a DreamBooth LoRA (SD UNet + text encoder) on stills"),
+                       "dreambooth", "train / resume a DreamBooth LoRA (SD UNet + text encoder) on stills", out="out_dir"),
     "eval-plan": Verb("a2a_jax.eval.plan:cli_eval_plan", "a2a_jax.eval.plan:EvalPlanConfig", "eval_plan",
-                      "closed-loop visual planning success table: methods x tasks x seeds"),
+                      "closed-loop visual planning success table: methods x tasks x seeds", out="out_dir"),
     "quickstart": Verb("a2a_jax.quickstart:cli_quickstart", "a2a_jax.eval.miniature:MiniatureConfig", "quickstart",
-                       "the paper's experiment in miniature: stand-in prior, seen + unseen tasks (CPU)"),
+                       "the paper's experiment in miniature: stand-in prior, seen + unseen tasks (CPU)", out="out_dir"),
     "supervise": Verb("a2a_jax.eval.rl_tables:cli_supervise", "a2a_jax.rl.supervise:SuperviseConfig", "tdmpc_metaworld",
                       "train / resume / evaluate TD-MPC with ground-truth or Video-TADPoLe rewards"),
     "discriminate": Verb("a2a_jax.rewards.discriminate:cli_discriminate",
                          "a2a_jax.rewards.discriminate:DiscriminateConfig",
                          "discriminate", "offline TADPoLe grid: expert vs poor video margin per setting"),
     "fvd": Verb("a2a_jax.eval.video_quality:cli_fvd", "a2a_jax.eval.video_quality:FvdConfig", "fvd",
-                "FVD of free-form generation / continued denoising, methods x seen/unseen tasks"),
+                "FVD of free-form generation / continued denoising, methods x seen/unseen tasks", out="out_dir"),
     "weights": Verb("a2a_jax.weights:cli_weights", "a2a_jax.weights:WeightsConfig", "weights",
                     "per paper table: which checkpoints/<public repo> folders and files are present"),
 }
@@ -73,6 +76,39 @@ def usage() -> str:
 def _load(target: str):
     module, name = target.split(":")
     return getattr(importlib.import_module(module), name)
+
+
+def out_folder(verb: str, overrides: list[str]) -> str | None:
+    """The folder ``verb`` writes, from its argv without importing it: the ``out`` key's override,
+    else its value in the config's YAML chain, else the config class's default (read from its
+    module's source when it is defined there, else imported). None: the verb names no folder."""
+    from a2a_jax.config import parse_overrides, read_yaml, split_cli_args
+
+    v = VERBS[verb]
+    if not v.out:
+        return None
+    name, rest = split_cli_args(v.default, overrides)
+    for layer in (parse_overrides([a for a in rest if a.startswith(f"{v.out}=")]), read_yaml(name)):
+        if v.out in layer:
+            return str(layer[v.out])
+    return str(class_default(v.config, v.out))
+
+
+def class_default(target: str, field: str):
+    """The default of ``field`` of the dataclass ``"module:Class"``: a literal in the module's source
+    (no import), else the imported class's."""
+    import ast
+    import importlib.util
+
+    module, name = target.split(":")
+    tree = ast.parse(pathlib.Path(importlib.util.find_spec(module).origin).read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ClassDef) and node.name == name:
+            for item in node.body:
+                if isinstance(item, ast.AnnAssign) and getattr(item.target, "id", None) == field and item.value:
+                    with contextlib.suppress(ValueError):
+                        return ast.literal_eval(item.value)
+    return next(f.default for f in dataclasses.fields(_load(target)) if f.name == field)
 
 
 def verb_help(verb: str) -> str:
@@ -173,9 +209,14 @@ def run(argv: list[str]) -> int:
         if any(arg in HELP_FLAGS for arg in overrides):
             print(verb_help(verb))
             return 0
-        if verb in SHARES_ACCELERATOR_WITH_TORCH:
-            share_accelerator_with_torch()
-        result = _load(VERBS[verb].run)(overrides)
+        # the folder's lock before the verb's imports (seconds), handed over to the verb's own
+        from a2a_jax.runs import output_lock
+
+        folder = out_folder(verb, overrides)
+        with output_lock(folder, VERBS[verb].out, hand_over=True) if folder else contextlib.nullcontext():
+            if verb in SHARES_ACCELERATOR_WITH_TORCH:
+                share_accelerator_with_torch()
+            result = _load(VERBS[verb].run)(overrides)
     except UserError as e:  # bad values, unknown names, missing / corrupt files, NaN, refused resume
         if os.environ.get("A2A_TRACEBACK"):
             traceback.print_exc()

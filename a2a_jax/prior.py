@@ -63,11 +63,11 @@ from a2a_jax.diffusion.schedule import ScheduleConfig, schedule_from_config
 from a2a_jax.errors import UserError
 from a2a_jax.models.indomain_unet import IndomainUNet, IndomainUNetConfig, init_params
 from a2a_jax.planning.codec import FrameCodec, latent_cache_from_demos, standin_codec, standin_text
+from a2a_jax.runs import Checkpoints, load_run
 from a2a_jax.train.indomain import (
     IndomainTrainConfig,
     LatentClips,
     OptimConfig,
-    checkpoint_manager,
     init_key,
     init_state,
     make_optimizer,
@@ -335,16 +335,13 @@ def export_checkpoint(run_dir: str | pathlib.Path, out: str | pathlib.Path, step
     """A prior folder at ``out`` from checkpoint ``step`` (default: the newest) of an ``a2a
     train-prior`` run in ``run_dir`` (EMA weights, the run's training log up to now), e.g. to plan
     with a prior whose training is still going on. The codec factor is :class:`PriorConfig`'s."""
-    from a2a_jax.train.indomain import load_indomain
+    from a2a_jax.train.indomain import INDOMAIN_RUN
 
     run_dir = pathlib.Path(run_dir)
-    if step is None:
-        mgr = checkpoint_manager(run_dir)
-        step = mgr.latest_step()
-        mgr.close()
-        if step is None:
-            raise UserError(f"{run_dir / 'checkpoints'} holds no checkpoint; train first (a2a train-prior out_dir={run_dir})")
-    _, params, tcfg = load_indomain(run_dir, step)
+    if step is None and not Checkpoints(run_dir).steps():
+        raise UserError(f"{run_dir / 'checkpoints'} holds no checkpoint; train first (a2a train-prior out_dir={run_dir})")
+    run = load_run(run_dir, INDOMAIN_RUN, step)
+    params, tcfg, step = run.state.ema_params, run.config, run.step
     factor = PriorConfig.codec_factor
     cfg = PriorConfig(model=tcfg.model, schedule=tcfg.schedule, frame_size=tcfg.model.latent_size * factor,
                       codec_factor=factor, text_len=tcfg.data.synthetic_text_len)
@@ -367,20 +364,17 @@ def finetune_prior(prior: Prior, clips: LatentClips, out_dir: str | pathlib.Path
         batch_size=batch_size, seed=seed, out_dir=str(run_dir), resume=True, log_every=max(1, min(50, steps)),
         ckpt_every=max(1, steps), keep_checkpoints=2, sample_every=0,
         data=dataclasses.replace(IndomainTrainConfig().data, synthetic_text_len=prior.config.text_len))
-    mgr = checkpoint_manager(run_dir)
-    if mgr.latest_step() is None:
-        import orbax.checkpoint as ocp
-
+    store = Checkpoints(run_dir)
+    if not store.steps():
         model = IndomainUNet(tcfg.model)
         state = init_state(init_key(seed), model=model, optim=tcfg.optim, text_len=prior.config.text_len)
         state = state.replace(params=prior.params, ema_params=prior.params,
                               opt_state=make_optimizer(tcfg.optim).init(prior.params))
-        mgr.save(0, args=ocp.args.StandardSave(state))
-        mgr.wait_until_finished()
+        store.save(0, state)
+        store.close()
         (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(tcfg), sort_keys=False))
     elif not resume:
         raise ConfigError(f"{run_dir} already holds a finetune run; pass resume=True or another out_dir")
-    mgr.close()
     result = train(tcfg, clips)
     return Prior(prior.config, result.state.ema_params, prior.step + int(result.state.step))
 

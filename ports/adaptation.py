@@ -12,10 +12,10 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import inspect
+import json
 import pathlib
 import re
 import shutil
-import time
 from typing import Any, Callable
 
 import numpy as np
@@ -25,8 +25,17 @@ import yaml
 
 from a2a_jax.config import ConfigError
 from a2a_jax.data.latents import LatentCacheError, load_latent_cache, save_latent_cache
-from a2a_jax.progress import Progress
-from a2a_jax.runs import LogWindow, ScalarLog, atomic_dir, fields_except, open_run, output_lock, stop_if_nonfinite
+from a2a_jax.runs import (
+    CheckpointError,
+    Checkpoints,
+    Hooks,
+    StepLog,
+    atomic_dir,
+    fields_except,
+    output_lock,
+    resume,
+    train_loop,
+)
 from ports.adaptation_config import PRECISIONS, AdaptationRunConfig, DreamBoothConfig, FinetuneConfig
 from ports.animatediff import (
     DTYPES,
@@ -57,22 +66,70 @@ class TrainRun:
 # ------------------------------------------------------------------------------ checkpoints
 
 
-def checkpoint_steps(run_dir: pathlib.Path) -> list[int]:
-    root = run_dir / "checkpoints"
-    if not root.is_dir():
-        return []
-    return sorted(int(m.group(1)) for p in root.iterdir() if (m := CKPT_NAME.fullmatch(p.name))
-                  and (p / "state.pt").is_file())
+def encode_state(x: Any, tensors: dict[str, torch.Tensor], path: str = "") -> dict:
+    """A state of tensors in (str / int keyed) dicts, lists and plain values -> its JSON form, the
+    tensors moved into ``tensors`` under their path."""
+    if isinstance(x, torch.Tensor):
+        tensors[path] = x.detach().cpu().contiguous()
+        return {"tensor": path}
+    if isinstance(x, dict):
+        if not all(isinstance(k, (str, int)) for k in x):
+            raise TypeError(f"checkpoint state at {path or '/'} has keys other than str / int")
+        return {"dict": [[k, encode_state(v, tensors, f"{path}/{k}")] for k, v in x.items()]}
+    if isinstance(x, (list, tuple)):
+        return {"list": [encode_state(v, tensors, f"{path}/{i}") for i, v in enumerate(x)]}
+    if x is None or isinstance(x, (bool, int, float, str)):
+        return {"value": x}
+    raise TypeError(f"checkpoint state holds a {type(x).__name__} at {path or '/'}")
 
 
-def write_checkpoint(run_dir: pathlib.Path, step: int, state: dict, keep: int) -> pathlib.Path:
-    """``state`` (torch.save-able) to ``checkpoints/step_XXXXXXX/state.pt`` atomically; keeps the newest ``keep``."""
-    path = run_dir / "checkpoints" / f"step_{step:07d}"
-    with atomic_dir(path) as tmp:
-        torch.save(state, tmp / "state.pt")
-    for old in checkpoint_steps(run_dir)[:-keep]:
-        shutil.rmtree(run_dir / "checkpoints" / f"step_{old:07d}")
-    return path
+def decode_state(node: Any, tensors: dict[str, torch.Tensor]) -> Any:
+    """The inverse of :func:`encode_state`; ValueError on anything else."""
+    kind, value = next(iter(node.items())) if isinstance(node, dict) and len(node) == 1 else (None, None)
+    if kind == "tensor" and value in tensors:
+        return tensors[value]
+    if kind == "dict" and isinstance(value, list) and all(isinstance(kv, list) and len(kv) == 2 for kv in value):
+        return {k: decode_state(v, tensors) for k, v in value}
+    if kind == "list" and isinstance(value, list):
+        return [decode_state(v, tensors) for v in value]
+    if kind == "value" and (value is None or isinstance(value, (bool, int, float, str))):
+        return value
+    raise ValueError(f"state.json holds {str(node)[:80]!r}, not a tensor, dict, list or plain value")
+
+
+class TorchCheckpoints(Checkpoints):
+    """``checkpoints/step_XXXXXXX/``: ``state.safetensors`` (every tensor) + ``state.json`` (the rest),
+    never a pickle; verified by their checksums; the newest ``keep`` kept."""
+
+    pattern = CKPT_NAME
+
+    def name(self, step: int) -> str:
+        return f"step_{step:07d}"
+
+    def write(self, step: int, state: dict) -> None:
+        from safetensors.torch import save_file
+
+        tensors: dict[str, torch.Tensor] = {}
+        tree = encode_state(state, tensors)
+        with atomic_dir(self.folder(step)) as tmp:
+            save_file(tensors, tmp / "state.safetensors")
+            (tmp / "state.json").write_text(json.dumps(tree))
+
+    def save(self, step: int, state: dict) -> pathlib.Path:
+        path = super().save(step, state)
+        for old in self.steps()[:-self.keep]:
+            shutil.rmtree(self.folder(old))
+        return path
+
+    def read(self, step: int, target: Any = None) -> dict:
+        from safetensors import SafetensorError
+        from safetensors.torch import load_file
+
+        folder = self.folder(step)
+        try:
+            return decode_state(json.loads((folder / "state.json").read_text()), load_file(folder / "state.safetensors"))
+        except SafetensorError as e:
+            raise ValueError(str(e)) from e
 
 
 # ------------------------------------------------------------------------------ run set-up
@@ -87,13 +144,10 @@ def _check_common(cfg) -> None:
 
 
 def _open_run(tag: str, cfg) -> tuple[pathlib.Path, int | None]:
-    """The run folder (created; the caller holds its lock) and its newest checkpoint, under the
-    resume rule: every field but ``RESUMABLE_CHANGES`` must match the saved config."""
-    run_dir = pathlib.Path(cfg.out_dir)
-    steps = checkpoint_steps(run_dir)
-    latest = steps[-1] if steps else None
-    open_run(run_dir, cfg, latest, must_match=fields_except(type(cfg), RESUMABLE_CHANGES), tag=tag)
-    return run_dir, latest
+    """The run folder (created; the caller holds its lock) and its newest checkpoint that verifies,
+    under the resume rule: every field but ``RESUMABLE_CHANGES`` must match the saved config."""
+    store = TorchCheckpoints(cfg.out_dir, cfg.keep_checkpoints)
+    return store.run_dir, resume(store, cfg, must_match=fields_except(type(cfg), RESUMABLE_CHANGES), tag=tag)
 
 
 def animatediff_config(cfg: AdaptationRunConfig, run_dir: pathlib.Path) -> AnimateDiffConfig:
@@ -131,71 +185,60 @@ def trainable_parameters(modules: dict[str, torch.nn.Module]) -> dict[str, dict[
 # ------------------------------------------------------------------------------ the loop
 
 
-def train_loop(tag: str, cfg, run_dir: pathlib.Path, latest: int | None, modules: dict[str, torch.nn.Module],
-               loss_at: Callable[[int], torch.Tensor], device: torch.device) -> list[float]:
+def train_modules(tag: str, cfg, run_dir: pathlib.Path, latest: int | None, modules: dict[str, torch.nn.Module],
+                  loss_at: Callable[[int], torch.Tensor], device: torch.device) -> list[float]:
     """AdamW over the trainable parameters of ``modules`` (clipped; GradScaler for float16), steps
-    ``start+1 .. cfg.steps`` of ``loss_at(step)`` under autocast; logs, checkpoints, NaN stop."""
+    ``start+1 .. cfg.steps`` of ``loss_at(step)`` under autocast on :func:`a2a_jax.runs.train_loop`;
+    returns each step's loss."""
     params = trainable_parameters(modules)
     flat = [p for group in params.values() for p in group.values()]
     o = cfg.optim
     opt = torch.optim.AdamW(flat, lr=o.lr, betas=(o.b1, o.b2), eps=o.eps, weight_decay=o.weight_decay)
     scaler = torch.amp.GradScaler(device.type, enabled=cfg.precision == "float16")
+    store = TorchCheckpoints(run_dir, cfg.keep_checkpoints)
     start = 0
     if latest is not None:
-        state = torch.load(run_dir / "checkpoints" / f"step_{latest:07d}" / "state.pt", map_location="cpu",
-                           weights_only=False)
-        for m, mod in modules.items():
-            if set(state["trainable"][m]) != set(params[m]):
-                raise ValueError(f"checkpoint step {latest} holds other trainable {m} parameters than this model")
-            mod.load_state_dict(state["trainable"][m], strict=False)
-        opt.load_state_dict(state["optimizer"])
-        scaler.load_state_dict(state["scaler"])
-        torch.set_rng_state(state["torch_rng"])
+        state = store.restore(latest, None)
+        try:
+            for m, mod in modules.items():
+                if set(state["trainable"][m]) != set(params[m]):
+                    raise ValueError(f"it holds other trainable {m} parameters than this model")
+                mod.load_state_dict(state["trainable"][m], strict=False)
+            opt.load_state_dict(state["optimizer"])
+            scaler.load_state_dict(state["scaler"])
+            torch.set_rng_state(state["torch_rng"])
+        except (KeyError, TypeError, ValueError, RuntimeError) as e:
+            raise CheckpointError(f"checkpoint step {latest} in {store.root} does not fit this run: {e}") from e
         if torch.cuda.is_available() and state.get("cuda_rng"):
             torch.cuda.set_rng_state_all(state["cuda_rng"])
         start = int(state["step"])
     n_params = sum(p.numel() for p in flat)
     print(f"[{tag}] {n_params / 1e6:.3f}M trainable parameters, steps {start + 1}..{cfg.steps}, batch "
           f"{cfg.batch_size}, {cfg.precision} on {device}, out {run_dir}", flush=True)
-    log = ScalarLog(run_dir, latest, tag)
-    losses: list[float] = []
-    window = LogWindow()
-    progress = Progress(tag, cfg.steps, start=start, what="training")
-    t_last = time.perf_counter()
-    try:
-        for step in range(start + 1, cfg.steps + 1):
-            opt.zero_grad(set_to_none=True)
-            with autocast_for(device, cfg.precision):
-                loss = loss_at(step)
-            value = float(loss.detach())
-            stop_if_nonfinite({"loss": value}, step, lambda: (checkpoint_steps(run_dir) or [None])[-1],
-                              run_dir / "checkpoints")
-            scaler.scale(loss).backward()
-            scaler.unscale_(opt)
-            grad_norm = float(torch.nn.utils.clip_grad_norm_(flat, o.grad_clip))
-            scaler.step(opt)
-            scaler.update()
-            losses.append(value)
-            window.add(value, grad_norm)
-            if step % cfg.log_every == 0 or step == cfg.steps:
-                row = window.row(step, time.perf_counter() - t_last)
-                log.write(row)
-                progress.update(step, force=True, loss=row["loss"], grad=row["grad_norm"])
-                t_last = time.perf_counter()
-            else:
-                progress.update(step)
-            if step % cfg.ckpt_every == 0 or step == cfg.steps:
-                write_checkpoint(run_dir, step, {
-                    "step": step,
-                    "trainable": {m: {n: p.detach().cpu().clone() for n, p in group.items()}
-                                  for m, group in params.items()},
-                    "optimizer": opt.state_dict(), "scaler": scaler.state_dict(), "torch_rng": torch.get_rng_state(),
-                    "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
-                }, cfg.keep_checkpoints)
-    finally:
-        progress.close()
-        log.close()
-    return losses
+    log = StepLog(run_dir, latest, tag, total=cfg.steps, every=cfg.log_every, start=start, first="training")
+
+    def step_fn(_, step: int):
+        opt.zero_grad(set_to_none=True)
+        with autocast_for(device, cfg.precision):
+            loss = loss_at(step)
+        scaler.scale(loss).backward()
+        scaler.unscale_(opt)
+        grad_norm = float(torch.nn.utils.clip_grad_norm_(flat, o.grad_clip))
+        scaler.step(opt)
+        scaler.update()
+        return None, {"loss": float(loss.detach()), "grad_norm": grad_norm}
+
+    def save(step: int, _) -> None:
+        store.save(step, {
+            "step": step,
+            "trainable": {m: {n: p.detach().cpu().clone() for n, p in group.items()} for m, group in params.items()},
+            "optimizer": opt.state_dict(), "scaler": scaler.state_dict(), "torch_rng": torch.get_rng_state(),
+            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
+        })
+
+    train_loop(None, range(start + 1, cfg.steps + 1), step_fn, Hooks(log=log, save=save, ckpt_every=cfg.ckpt_every,
+                                                                     close=(log.close,)), store)
+    return log.losses
 
 
 def denoising_loss(model: Callable[..., torch.Tensor], scheduler, x0: torch.Tensor, emb: torch.Tensor,
@@ -326,7 +369,7 @@ def _finetune(cfg: FinetuneConfig) -> TrainRun:
         emb = torch.where(keep[:, None, None], text[idx], null).repeat_interleave(frames, dim=0)
         return denoising_loss(ad.unet, ad.scheduler, latents[idx], emb, gen)
 
-    losses = train_loop("finetune", cfg, run_dir, latest, {"unet": unet}, loss_at, ad.device)
+    losses = train_modules("finetune", cfg, run_dir, latest, {"unet": unet}, loss_at, ad.device)
     source = source_adapter_config(ad.cfg.motion_adapter) if ad.cfg.motion_adapter else None
     output = save_motion_adapter(unet, run_dir / "motion_adapter", source)
     unet.eval()
@@ -407,7 +450,7 @@ def _dreambooth(cfg: DreamBoothConfig) -> TrainRun:
         emb = sd.text_encoder(ids.expand(cfg.batch_size, -1))[0]
         return denoising_loss(sd.unet, sd.scheduler, latents[idx], emb, gen)
 
-    losses = train_loop("dreambooth", cfg, run_dir, latest, modules, loss_at, sd.device)
+    losses = train_modules("dreambooth", cfg, run_dir, latest, modules, loss_at, sd.device)
     output = save_dreambooth_lora(sd, run_dir / "lora")
     for module in modules.values():
         module.eval()

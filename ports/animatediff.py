@@ -57,6 +57,7 @@ from a2a_jax.composition import ScoreModel
 from a2a_jax.diffusion.schedule import NoiseSchedule, make_schedule
 from a2a_jax.errors import MissingFileError
 from a2a_jax.stacks import AnimateDiffConfig
+from a2a_jax.weights import Required, base_required, flat_required, unmet
 from ports.dlpack import jax_to_torch, torch_device, torch_to_jax
 
 DTYPES = {"float16": torch.float16, "bfloat16": torch.bfloat16, "float32": torch.float32}
@@ -86,47 +87,18 @@ class AnimateDiff:
 
 # --------------------------------------------------------------------------- folder checks
 
-def _weights(kind: str, variant: str) -> tuple[str, ...]:
-    v = f".{variant}" if variant else ""
-    stem = {"diffusers": "diffusion_pytorch_model", "transformers": "model"}[kind]
-    names = (f"{stem}{v}.safetensors", f"{stem}{v}.safetensors.index.json")
-    return names + ((f"pytorch_model{v}.bin",) if kind == "transformers" else (f"{stem}{v}.bin",))
-
-
-def _missing_in(folder: pathlib.Path, required: list[tuple[str, ...]]) -> list[str]:
-    """Each entry of ``required`` is a tuple of alternatives (relative paths); returns the unmet ones."""
-    return [" or ".join(alts) for alts in required if not any((folder / a).exists() for a in alts)]
-
-
-def _component(sub: str, kind: str, variant: str) -> list[tuple[str, ...]]:
-    return [(f"{sub}/config.json",), tuple(f"{sub}/{w}" for w in _weights(kind, variant))]
-
-
-def check_folder(folder: str, what: str, required: list[tuple[str, ...]]) -> pathlib.Path:
-    """Raises FileNotFoundError naming the folder and every missing file."""
+def check_folder(folder: str, what: str, required: Required) -> pathlib.Path:
+    """Raises MissingFileError naming the folder and every missing or unusable file (the file rule
+    of :func:`a2a_jax.weights.unmet`, the one ``a2a weights`` reports by)."""
     if not folder:
         raise MissingFileError(f"no {what} folder given")
     path = pathlib.Path(folder).expanduser()
     if not path.is_dir():
         raise MissingFileError(f"{what} folder {str(path)!r} does not exist")
-    missing = _missing_in(path, required)
+    missing = unmet(path, required)
     if missing:
         raise MissingFileError(f"{what} folder {str(path)!r} is incomplete; missing: {'; '.join(missing)}")
     return path
-
-
-def _base_required(variant: str) -> list[tuple[str, ...]]:
-    return (
-        _component("unet", "diffusers", variant)
-        + _component("vae", "diffusers", variant)
-        + _component("text_encoder", "transformers", variant)
-        + [("tokenizer/tokenizer.json", "tokenizer/vocab.json"), ("tokenizer/tokenizer.json", "tokenizer/merges.txt")]
-        + [("scheduler/scheduler_config.json",)]
-    )
-
-
-def _flat_required(variant: str) -> list[tuple[str, ...]]:
-    return [("config.json",), _weights("diffusers", variant)]
 
 
 # --------------------------------------------------------------------------- schedule as data
@@ -182,13 +154,13 @@ def load_animatediff(cfg: AnimateDiffConfig) -> AnimateDiff:
         raise ValueError(f"unknown dtype {cfg.dtype!r}; expected one of {tuple(DTYPES)}")
     dtype, device = DTYPES[cfg.dtype], _device(cfg.device)
     variant = cfg.variant or None
-    base = check_folder(cfg.base, "AnimateDiff base (SD 1.5 or AnimateDiffPipeline)", _base_required(cfg.variant))
+    base = check_folder(cfg.base, "AnimateDiff base (SD 1.5 or AnimateDiffPipeline)", base_required(cfg.variant))
     unet_class = json.loads((base / "unet" / "config.json").read_text()).get("_class_name")
     kw = dict(torch_dtype=dtype, variant=variant)
     if cfg.motion_adapter:
         if unet_class != "UNet2DConditionModel":
             raise ValueError(f"{base / 'unet'} is a {unet_class}; a motion adapter needs a UNet2DConditionModel base")
-        adapter_dir = check_folder(cfg.motion_adapter, "MotionAdapter", _flat_required(cfg.variant))
+        adapter_dir = check_folder(cfg.motion_adapter, "MotionAdapter", flat_required(cfg.variant))
         unet2d = UNet2DConditionModel.from_pretrained(base, subfolder="unet", **kw)
         adapter = MotionAdapter.from_pretrained(adapter_dir, **kw)
         unet = UNetMotionModel.from_unet2d(unet2d, adapter).to(dtype)
@@ -200,7 +172,7 @@ def load_animatediff(cfg: AnimateDiffConfig) -> AnimateDiff:
         )
     controlnet = None
     if cfg.controlnet:
-        controlnet_dir = check_folder(cfg.controlnet, "SparseCtrl ControlNet", _flat_required(cfg.variant))
+        controlnet_dir = check_folder(cfg.controlnet, "SparseCtrl ControlNet", flat_required(cfg.variant))
         controlnet = SparseControlNetModel.from_pretrained(controlnet_dir, **kw)
         if not controlnet.config.use_simplified_condition_embedding:
             raise ValueError(f"{controlnet_dir} is not an RGB SparseCtrl (no simplified condition embedding)")
@@ -301,7 +273,7 @@ def load_stable_diffusion(cfg: AnimateDiffConfig) -> AnimateDiff:
     if cfg.dtype not in DTYPES:
         raise ValueError(f"unknown dtype {cfg.dtype!r}; expected one of {tuple(DTYPES)}")
     dtype, device = DTYPES[cfg.dtype], _device(cfg.device)
-    base = check_folder(cfg.base, "Stable Diffusion 1.5 base", _base_required(cfg.variant))
+    base = check_folder(cfg.base, "Stable Diffusion 1.5 base", base_required(cfg.variant))
     unet_class = json.loads((base / "unet" / "config.json").read_text()).get("_class_name")
     if unet_class != "UNet2DConditionModel":
         raise ValueError(f"{base / 'unet'} is a {unet_class}; a Stable Diffusion base needs a UNet2DConditionModel")

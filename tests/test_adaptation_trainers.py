@@ -226,19 +226,19 @@ def test_killed_and_resumed_finetune_equals_uninterrupted(world, finetuned, tmp_
     cache = finetuned[1].run_dir / "latents.npz"
     whole = adaptation.finetune(ft_config(world, tmp_path / "whole", steps=4, ckpt_every=2, log_every=1,
                                           **{"data.cache": cache}))
-    real = adaptation.write_checkpoint
+    real = adaptation.TorchCheckpoints.save
 
-    def killed_after_step_2(run_dir, step, state, keep):
-        path = real(run_dir, step, state, keep)
+    def killed_after_step_2(store, step, state):
+        path = real(store, step, state)
         if step == 2:
             raise KeyboardInterrupt("killed")
         return path
 
-    monkeypatch.setattr(adaptation, "write_checkpoint", killed_after_step_2)
+    monkeypatch.setattr(adaptation.TorchCheckpoints, "save", killed_after_step_2)
     cfg = ft_config(world, tmp_path / "split", steps=4, ckpt_every=2, log_every=1, **{"data.cache": cache})
     with pytest.raises(KeyboardInterrupt):
         adaptation.finetune(cfg)
-    monkeypatch.setattr(adaptation, "write_checkpoint", real)
+    monkeypatch.setattr(adaptation.TorchCheckpoints, "save", real)
     with pytest.raises(ConfigError, match="resume=true"):
         adaptation.finetune(cfg)
     with pytest.raises(ConfigError, match="text_drop_prob was 0.1, now 0.2"):
@@ -251,8 +251,8 @@ def test_killed_and_resumed_finetune_equals_uninterrupted(world, finetuned, tmp_
     rows = lambda r: [(x["step"], x["loss"], x["grad_norm"]) for x in  # noqa: E731
                       map(json.loads, (r.run_dir / "metrics.jsonl").read_text().splitlines())]
     assert rows(resumed) == rows(whole) and [s for s, _, _ in rows(whole)] == [1, 2, 3, 4]
-    sa = torch.load(whole.run_dir / "checkpoints" / "step_0000004" / "state.pt", weights_only=False)
-    sb = torch.load(resumed.run_dir / "checkpoints" / "step_0000004" / "state.pt", weights_only=False)
+    sa = adaptation.TorchCheckpoints(whole.run_dir).restore(4, None)
+    sb = adaptation.TorchCheckpoints(resumed.run_dir).restore(4, None)
     for pa, pb in zip(sa["optimizer"]["state"].values(), sb["optimizer"]["state"].values()):
         assert torch.equal(pa["exp_avg"], pb["exp_avg"]) and torch.equal(pa["exp_avg_sq"], pb["exp_avg_sq"])
     assert not list((tmp_path / "split" / "checkpoints").glob(".*"))  # no temp folder left behind

@@ -51,10 +51,11 @@ def test_unknown_verb(capsys):
 def test_missing_file_is_a_user_error(capsys, tmp_path):
     """A missing run folder our code names (MissingFileError) is one line, not a traceback."""
     from a2a_jax.errors import MissingFileError, UserError
-    from a2a_jax.planning.train_idm import load_idm
+    from a2a_jax.planning.train_idm import IDM_RUN
+    from a2a_jax.runs import load_run
 
     with pytest.raises(MissingFileError) as info:
-        load_idm(tmp_path / "nope")
+        load_run(tmp_path / "nope", IDM_RUN)
     assert isinstance(info.value, UserError) and isinstance(info.value, FileNotFoundError)
     assert cli.one_line(MissingFileError("missing checkpoints:\n  a\n  b")) == "missing checkpoints: a; b"
 

@@ -13,13 +13,13 @@ from a2a_jax.data.latents import LatentClips, load_latent_cache, save_latent_cac
 from a2a_jax.diffusion import cfg as guided
 from a2a_jax.diffusion import continued_denoising, make_schedule
 from a2a_jax.models import IndomainUNet, drop_text, eps_fn, init_params, param_count
-from a2a_jax.runs import checkpoint_manager
+from a2a_jax.runs import Checkpoints, load_run
 from a2a_jax.train.indomain import (
+    INDOMAIN_RUN,
     IndomainTrainConfig,
     cli_train_indomain,
     init_key,
     init_state,
-    load_indomain,
     train,
     train_step,
 )
@@ -118,9 +118,9 @@ def test_cli_run_loss_falls_and_writes_logs_checkpoints_samples(tiny, tmp_path):
     assert (out / "metrics.csv").read_text().startswith("step,loss,grad_norm,steps_per_s")
     assert sorted(p.name for p in (out / "checkpoints").iterdir() if p.name.isdigit()) == ["30", "60"]
     assert (out / "samples" / "step_0000060.gif").stat().st_size > 0
-    model, params, cfg = load_indomain(out)
-    assert cfg.steps == 60 and model.config == tiny[2].config
-    assert jax.tree.structure(params) == jax.tree.structure(tiny[3])
+    run = load_run(out, INDOMAIN_RUN)
+    assert run.config.steps == 60 and run.step == 60 and run.model.config == tiny[2].config
+    assert jax.tree.structure(run.state.ema_params) == jax.tree.structure(tiny[3])
 
 
 def test_killed_and_resumed_run_matches_an_uninterrupted_one_bit_exactly(tiny, tmp_path):
@@ -146,10 +146,8 @@ def test_nan_loss_stops_naming_the_step_and_keeps_the_last_good_checkpoint(tiny,
     poisoned = LatentClips(np.full_like(data.latents, np.nan), data.text, data.prompts)
     with pytest.raises(FloatingPointError, match=r"step 5; stopped\. Last good checkpoint: step 4"):
         train(dataclasses.replace(run, steps=8, resume=True), poisoned)
-    mgr = checkpoint_manager(tmp_path / "nan")
-    assert mgr.latest_step() == 4
-    mgr.close()
-    _, params, _ = load_indomain(tmp_path / "nan")
+    assert Checkpoints(tmp_path / "nan").steps() == [2, 4]
+    params = load_run(tmp_path / "nan", INDOMAIN_RUN).state.ema_params
     assert all(np.isfinite(np.asarray(p)).all() for p in jax.tree.leaves(params))
 
 

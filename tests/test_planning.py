@@ -383,17 +383,15 @@ def test_oracle_planner_with_trained_idm_solves_drawer_open(tmp_path_factory):
     assert (root / "eval" / "gifs" / "oracle" / "drawer-open.gif").stat().st_size > 0
     untrained = dataclasses.replace(cfg, epochs=0, out_dir=str(root / "idm0"))
     (root / "idm0").mkdir()
-    import orbax.checkpoint as ocp
     import yaml
 
     from a2a_jax.config import to_dict
     from a2a_jax.planning.train_idm import initial_state
-    from a2a_jax.runs import checkpoint_manager
+    from a2a_jax.runs import Checkpoints
 
     (root / "idm0" / "config.yaml").write_text(yaml.safe_dump(to_dict(untrained), sort_keys=False))
-    mgr = checkpoint_manager(root / "idm0")
-    mgr.save(0, args=ocp.args.StandardSave(initial_state(untrained, InverseDynamics(untrained.model), (64, 64))))
-    mgr.wait_until_finished()
-    mgr.close()
+    store = Checkpoints(root / "idm0")
+    store.save(0, initial_state(untrained, InverseDynamics(untrained.model), (64, 64)))
+    store.close()
     none = evaluate(dataclasses.replace(ev, idm=str(root / "idm0"), out_dir=str(root / "eval0")), log=lambda s: None)
     assert none["cells"]["oracle"]["drawer-open"]["successes"] == 0

@@ -426,7 +426,7 @@ def collect(cfg: CollectConfig, log: Callable[[str], None] = print,
     root = pathlib.Path(cfg.out)
     if root.is_dir():
         refuse_foreign_folder(root)
-    with output_lock(root):
+    with output_lock(root, "out"):
         return _collect(cfg, root, log, agent)
 
 

@@ -438,20 +438,18 @@ def score_table(results: dict, cfg: MiniatureConfig, key: str, title: str, fmt: 
 def untrained_run(cfg, out_dir: str | pathlib.Path) -> pathlib.Path:
     """A run folder of the in-domain trainer config ``cfg`` (``config.yaml`` + checkpoint 0) holding
     its random initialisation: a prior of the right shapes for tests and benchmarks (it plans noise)."""
-    import orbax.checkpoint as ocp
     import yaml
 
-    from a2a_jax.train.indomain import PRECISIONS, IndomainUNet, checkpoint_manager, init_key, init_state
+    from a2a_jax.runs import Checkpoints
+    from a2a_jax.train.indomain import indomain_model, init_key, init_state
 
     run = pathlib.Path(out_dir)
     run.mkdir(parents=True, exist_ok=True)
-    model = IndomainUNet(cfg.model, dtype=PRECISIONS[cfg.precision])
-    state = init_state(init_key(cfg.seed), model=model, optim=cfg.optim, text_len=cfg.data.synthetic_text_len)
+    state = init_state(init_key(cfg.seed), model=indomain_model(cfg), optim=cfg.optim, text_len=cfg.data.synthetic_text_len)
     (run / "config.yaml").write_text(yaml.safe_dump(to_dict(dataclasses.replace(cfg, out_dir=str(run))), sort_keys=False))
-    mgr = checkpoint_manager(run)
-    mgr.save(0, args=ocp.args.StandardSave(state))
-    mgr.wait_until_finished()
-    mgr.close()
+    store = Checkpoints(run)
+    store.save(0, state)
+    store.close()
     return run
 
 

@@ -119,9 +119,11 @@ class EvalPlanConfig:
 
 
 def has_checkpoint(run_dir: str) -> bool:
-    ckpt = pathlib.Path(run_dir) / "checkpoints"
-    return bool(run_dir) and (pathlib.Path(run_dir) / "config.yaml").is_file() and ckpt.is_dir() and any(
-        p.name.isdigit() for p in ckpt.iterdir())
+    """Whether ``run_dir`` is a run with a checkpoint that verifies."""
+    from a2a_jax.runs import Checkpoints
+
+    return bool(run_dir) and (pathlib.Path(run_dir) / "config.yaml").is_file() and \
+        Checkpoints(run_dir).last_good() is not None
 
 
 def validate(cfg: EvalPlanConfig) -> None:
@@ -181,9 +183,12 @@ def indomain_plan_model(run_dir: str, prompt_kind: str = "in_domain", ema: bool 
     that many frames (its convolutions and attention do not depend on the count; default: the
     run's ``model.frames``)."""
     from a2a_jax.models import IndomainUNet
-    from a2a_jax.train.indomain import load_indomain
+    from a2a_jax.runs import load_run
+    from a2a_jax.train.indomain import INDOMAIN_RUN
 
-    model, params, tcfg = load_indomain(run_dir, ema=ema)
+    run = load_run(run_dir, INDOMAIN_RUN)
+    model, tcfg = run.model, run.config
+    params = run.state.ema_params if ema else run.state.params
     if frames is not None:
         model = IndomainUNet(dataclasses.replace(model.config, frames=frames), dtype=model.dtype)
     score = indomain_score_model(model, params, schedule_from_config(tcfg.schedule))
@@ -328,13 +333,14 @@ class PlanCells:
 
     def run(self, method: PlanMethod, task: str, log: Callable[[str], None] = print) -> tuple[list[dict], int]:
         """One cell: ``(rows, agent steps run)``, a row per rollout; writes its GIF."""
-        from a2a_jax.planning.train_idm import idm_action_fn, load_idm
+        from a2a_jax.planning.train_idm import IDM_RUN, idm_action_fn, idm_params
+        from a2a_jax.runs import load_run
         from a2a_jax.video import write_video
 
         cfg, n = self.cfg, len(self.cfg.seeds) * self.cfg.rollouts
         if self._idm_fn is None:
-            idm_model, idm_params, _ = load_idm(cfg.idm)
-            self._idm_fn = idm_action_fn(idm_model, idm_params)
+            run = load_run(cfg.idm, IDM_RUN)
+            self._idm_fn = idm_action_fn(run.model, idm_params(run))
         if method != self._method:
             self._method, self._models, self._video = method, None, None  # the last method's memory goes first
             self._models = load_method(cfg, method, self.mesh)

@@ -12,9 +12,9 @@ With the default conv encoder, encoder and head train together on the frames; wi
 VC-1 encoder every frame is embedded once up front and only the head trains.
 
 Outputs under ``out_dir`` (locked for the run; the machinery of :mod:`a2a_jax.runs`):
-``config.yaml``, ``checkpoints/<step>`` (orbax, atomic),
+``config.yaml``, ``checkpoints/<step>`` (orbax, atomic, with its sha256 in ``checksums.json``),
 ``metrics.csv`` / ``metrics.jsonl`` (step, loss, grad_norm, steps_per_s). ``resume=true``
-continues from the newest checkpoint; a non-finite loss stops the run naming the step.
+continues from the newest checkpoint that verifies; a non-finite loss stops the run naming the step.
 """
 
 from __future__ import annotations
@@ -22,31 +22,17 @@ from __future__ import annotations
 import dataclasses
 import functools
 import pathlib
-import time
 from typing import Any, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
-import orbax.checkpoint as ocp
 from flax import struct
 
-from a2a_jax.config import ConfigError, load_cli_config, load_config, setting
-from a2a_jax.errors import MissingFileError
+from a2a_jax.config import ConfigError, load_cli_config, setting
 from a2a_jax.planning.idm import IDMConfig, InverseDynamics, init_idm, load_frozen_encoder
-from a2a_jax.progress import Progress
-from a2a_jax.runs import (
-    LogWindow,
-    ScalarLog,
-    checkpoint_manager,
-    init_key,
-    latest_saved,
-    output_lock,
-    restore_or_fresh,
-    save_checkpoint,
-    stop_if_nonfinite,
-)
+from a2a_jax.runs import Checkpoints, Hooks, LoadedRun, RunKind, StepLog, init_key, output_lock, resume, train_loop
 
 
 @dataclasses.dataclass(frozen=True)
@@ -210,62 +196,48 @@ def _train_idm(cfg: IDMTrainConfig, data: Transitions | None, run_dir: pathlib.P
     data = data if data is not None else load_transitions(cfg, model, frozen)
     if len(data.index) < cfg.batch_size:
         raise ConfigError(f"{cfg.data.path} holds {len(data.index)} transitions, fewer than batch_size={cfg.batch_size}")
-    mgr = checkpoint_manager(run_dir, cfg.keep_checkpoints)
+    store = Checkpoints(run_dir, cfg.keep_checkpoints)
     frame_hw = data.inputs.shape[2:4] if frozen is None else (cfg.model.vit.image_size,) * 2
     state = jax.device_put(initial_state(cfg, model, frame_hw), jax.devices()[0])
-    state, latest = restore_or_fresh(mgr, run_dir, state, cfg, must_match=RESUME_MUST_MATCH, tag="idm")
+    latest = resume(store, cfg, must_match=RESUME_MUST_MATCH, tag="idm")
+    if latest is not None:
+        state = store.restore(latest, state)
     n = len(data.index)
     total = cfg.epochs * (n // cfg.batch_size)
     print(f"[idm] encoder {cfg.model.encoder}{' (frozen)' if frozen is not None else ''}, {n} transitions, "
           f"{cfg.epochs} epochs = {total} steps of batch {cfg.batch_size}, out {run_dir}", flush=True)
-    tx, log = optimizer(cfg), ScalarLog(run_dir, latest, "idm")
-    start, losses, window, t_last = int(state.step), [], LogWindow(), time.perf_counter()
-    progress = Progress("idm", total, start=start, what="compiling the train step")
+    tx, start = optimizer(cfg), int(state.step)
+    log = StepLog(run_dir, latest, "idm", total=total, every=cfg.log_every, start=start,
+                  what=lambda step: f"training epoch {(step - 1) * cfg.batch_size // n + 1}")
 
-    try:
-        for step in range(start + 1, total + 1):
-            x0, x1, action = data.batch(batch_rows(step - 1, n, cfg.batch_size, cfg.seed),
-                                        pair_gaps(step - 1, cfg.batch_size, cfg.data.max_gap, cfg.seed))
-            state, metrics = train_step(state, x0, x1, action, model=model, tx=tx)
-            loss = float(metrics["loss"])
-            stop_if_nonfinite({"loss": loss}, step, lambda: latest_saved(mgr), run_dir / "checkpoints", what="IDM loss")
-            losses.append(loss)
-            window.add(loss, float(metrics["grad_norm"]))
-            epoch = (step - 1) * cfg.batch_size // n + 1
-            if step % cfg.log_every == 0 or step == total:
-                row = window.row(step, time.perf_counter() - t_last)
-                log.write(row)
-                progress.update(step, force=True, what=f"training epoch {epoch}", loss=row["loss"])
-                t_last = time.perf_counter()
-            else:
-                progress.update(step, what=f"training epoch {epoch}")
-            if step % cfg.ckpt_every == 0 or step == total:
-                save_checkpoint(mgr, step, state)
-    finally:
-        progress.close()
-        mgr.wait_until_finished()
-        mgr.close()
-        log.close()
-    return IDMTrainResult(run_dir, state, losses, start, total)
+    def step_fn(state: IDMState, step: int):
+        x0, x1, action = data.batch(batch_rows(step - 1, n, cfg.batch_size, cfg.seed),
+                                    pair_gaps(step - 1, cfg.batch_size, cfg.data.max_gap, cfg.seed))
+        return train_step(state, x0, x1, action, model=model, tx=tx)
+
+    hooks = Hooks(log=log, save=store.save, ckpt_every=cfg.ckpt_every, what="IDM loss", close=(log.close,))
+    state = train_loop(state, range(start + 1, total + 1), step_fn, hooks, store)
+    return IDMTrainResult(run_dir, state, log.losses, start, total)
 
 
-def load_idm(run_dir: str | pathlib.Path, step: int | None = None):
-    """(model, params {"encoder", "head"}, config) of a trained IDM; the newest checkpoint unless ``step``."""
-    run_dir = pathlib.Path(run_dir)
-    if not (run_dir / "config.yaml").is_file():
-        raise MissingFileError(f"no inverse dynamics run at {str(run_dir)!r} (no config.yaml); train one with a2a train-idm")
-    cfg = load_config(IDMTrainConfig, run_dir / "config.yaml")
-    model = InverseDynamics(cfg.model)
-    mgr = checkpoint_manager(run_dir, cfg.keep_checkpoints)
-    step = mgr.latest_step() if step is None else step
-    if step is None:
-        raise MissingFileError(f"no checkpoints in {run_dir / 'checkpoints'}")
-    frame_hw = (cfg.model.conv.image_size,) * 2 if cfg.model.encoder == "conv" else (cfg.model.vit.image_size,) * 2
-    target = jax.eval_shape(lambda: initial_state(cfg, model, frame_hw))
-    state = mgr.restore(step, args=ocp.args.StandardRestore(target))
-    mgr.close()
-    params = state.params if not cfg.model.frozen_encoder else {**state.params, "encoder": load_frozen_encoder(cfg.model)}
-    return model, params, cfg
+def _abstract_state(cfg: IDMTrainConfig, model: InverseDynamics) -> IDMState:
+    size = cfg.model.conv.image_size if cfg.model.encoder == "conv" else cfg.model.vit.image_size
+    return jax.eval_shape(lambda: initial_state(cfg, model, (size, size)))
+
+
+def idm_model(cfg: IDMTrainConfig) -> InverseDynamics:
+    return InverseDynamics(cfg.model)
+
+
+# a run of this trainer for a2a_jax.runs.load_run (its parameters with the encoder: idm_params)
+IDM_RUN = RunKind(IDMTrainConfig, idm_model, _abstract_state, "train-idm")
+
+
+def idm_params(run: LoadedRun) -> dict:
+    """The parameters {"encoder", "head"} of a loaded IDM run (a frozen encoder loaded from its folder)."""
+    cfg = run.config
+    return run.state.params if not cfg.model.frozen_encoder else {**run.state.params,
+                                                                  "encoder": load_frozen_encoder(cfg.model)}
 
 
 def idm_action_fn(model: InverseDynamics, params):

@@ -120,7 +120,8 @@ def reward_source_from_config(cfg: RewardConfig, task: str, mesh: Mesh | None = 
     from a2a_jax.diffusion.schedule import schedule_from_config
     from a2a_jax.prompts import prompts_for
     from a2a_jax.rewards.tadpole import composed_reward_model
-    from a2a_jax.train.indomain import load_indomain
+    from a2a_jax.runs import load_run
+    from a2a_jax.train.indomain import INDOMAIN_RUN
     from ports import animatediff as ad_port
 
     comp, n = reward_composition(cfg), cfg.tadpole.context_window
@@ -129,8 +130,9 @@ def reward_source_from_config(cfg: RewardConfig, task: str, mesh: Mesh | None = 
     if comp.uses_small:
         if not cfg.indomain_dir:
             raise ConfigError(f"composition mode {comp.mode!r} needs reward.indomain_dir (an a2a train-indomain run)")
-        model, params, icfg = load_indomain(cfg.indomain_dir, ema=False)  # official: the online weights
-        small = indomain_score_model(model, params, schedule_from_config(icfg.schedule))
+        run = load_run(cfg.indomain_dir, INDOMAIN_RUN)
+        icfg = run.config  # official: the online weights
+        small = indomain_score_model(run.model, run.state.params, schedule_from_config(icfg.schedule))
         small_text = indomain_text_embedding(cfg.indomain_text or icfg.data.path, prompts.in_domain)
     mesh = mesh if mesh is not None else device_mesh(1)
     # the official reward code calls the UNet alone (no SparseCtrl frame): the stack without its controlnet

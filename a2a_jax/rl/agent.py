@@ -31,6 +31,7 @@ from a2a_jax.envs.base import BackendConfig
 from a2a_jax.envs.registry import make_task_env
 from a2a_jax.errors import MissingFileError
 from a2a_jax.rl import tdmpc
+from a2a_jax.runs import CheckpointError, Checkpoints
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,13 +81,17 @@ def load_agent(run_dir: str | pathlib.Path, task: str, step: int | None = None) 
     if not (run_dir / "checkpoints").is_dir():
         raise MissingFileError(f"agent {str(run_dir)!r} ({task}) has no checkpoint: {str(run_dir / 'checkpoints')!r} "
                                 f"does not exist (a run saves every ckpt_every={run.ckpt_every} rounds and at its end)")
+    store = Checkpoints(run_dir)
+    steps = store.steps()
+    step = store.last_good() if step is None else step
+    if step is None or step not in steps:
+        raise MissingFileError(f"agent {str(run_dir)!r} ({task}) has no checkpoint that verifies at agent step "
+                               f"{step}; it has {steps}")
+    why = store.problem(step)
+    if why is not None:
+        raise CheckpointError(f"agent {str(run_dir)!r} ({task}) checkpoint {step} cannot be used: {why}")
     mgr = _checkpoints(run_dir)
     try:
-        steps = list(mgr.all_steps())
-        step = mgr.latest_step() if step is None else step
-        if step is None or step not in steps:
-            raise MissingFileError(f"agent {str(run_dir)!r} ({task}) has no checkpoint at agent step {step}; "
-                                    f"it has {sorted(steps)}")
         env = make_task_env(task, run.physics)
         told = tdmpc.TOLD(run.tdmpc, env.obs_dim, env.action_dim)
         target = jax.eval_shape(told.init, jax.random.key(0))

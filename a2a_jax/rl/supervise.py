@@ -18,8 +18,8 @@ official ``info['success']``), DMC = ground-truth return. The final evaluation w
 of any adaptation mode, and its prior strength) is :mod:`a2a_jax.rewards.source`.
 
 Outputs, per task and seed, under ``out_dir/<task>/<method>/seed_<k>``: ``config.yaml``,
-``checkpoints/<agent step>`` (orbax, atomic: agent, optimizer states, replay buffer, progress;
-``ckpt_every`` rounds), ``metrics.jsonl`` (one row per round; rows past the restored checkpoint are
+``checkpoints/<agent step>`` (orbax, atomic, with its sha256 in ``checksums.json``: agent,
+optimizer states, replay buffer, progress; ``ckpt_every`` rounds), ``metrics.jsonl`` (one row per round; rows past the restored checkpoint are
 dropped on resume), ``eval.jsonl``, ``rollout_<step>.gif``, ``result.json``. ``resume=true``
 continues a killed run bit-exactly: every random draw of round r comes from ``fold_in(seed, r)``.
 A run holds its folder's lock (:mod:`a2a_jax.runs`, which also gives the resume rule and the NaN stop).
@@ -57,15 +57,14 @@ from a2a_jax.rewards.source import RewardConfig, RewardSource, frame_render_conf
 from a2a_jax.rewards.tadpole import episode_rewards, resolve_noise_level
 from a2a_jax.rl import tdmpc
 from a2a_jax.runs import (
+    Checkpoints,
+    Hooks,
     atomic_write_text,
-    checkpoint_manager,
     jsonl_append,
     jsonl_keep,
-    latest_saved,
-    open_run,
     output_lock,
-    save_checkpoint,
-    stop_if_nonfinite,
+    resume,
+    train_loop,
 )
 
 
@@ -242,8 +241,8 @@ def round_keys(key: jax.Array, r: int) -> jax.Array:
 
 def train_round(ctx: RunContext, agent, replay, updates: int, r: int):
     """Round ``r``: episodes, their rewards into the replay buffer, then TD-MPC updates up to the
-    collected agent steps. Returns ``(agent, replay, updates, row, updated)`` (``row``: the round's
-    metrics; ``updated``: whether TD-MPC updated this round)."""
+    collected agent steps. Returns ``(agent, replay, updates, row)`` (``row``: the round's metrics,
+    TD-MPC's among them once it updates, from agent step ``tdmpc.seed_steps`` on)."""
     cfg, per_round = ctx.cfg, ctx.cfg.steps_per_round
     step = r * per_round
     k_ep, k_reward, k_update, _ = round_keys(ctx.key, r)
@@ -272,7 +271,7 @@ def train_round(ctx: RunContext, agent, replay, updates: int, r: int):
     row = {"step": collected, "round": r, "episode_reward": float(jnp.mean(reward.sum(1))),
            "episode_gt_reward": float(jnp.mean(ep["reward"].sum(1))),
            "success": 100.0 * float(jnp.mean(ep["success"][:, -1])), **{k: float(v) for k, v in metrics.items()}}
-    return agent, replay, updates, row, bool(metrics)
+    return agent, replay, updates, row
 
 
 def _write_gif(path: pathlib.Path, gif: np.ndarray) -> None:
@@ -291,59 +290,58 @@ def train_run(cfg: SuperviseConfig, task: str, seed: int, run_dir: pathlib.Path,
 
 
 def _train_run(cfg, task, seed, run_dir, source, on_round) -> RunResult:
-    import orbax.checkpoint as ocp
-
     ctx, state = fresh_run(cfg, task, seed, source)
-    mgr = checkpoint_manager(run_dir, cfg.keep_checkpoints)
-    latest = mgr.latest_step()
-    open_run(run_dir, cfg, latest, must_match=RESUME_MUST_MATCH, tag="supervise")
+    store = Checkpoints(run_dir, cfg.keep_checkpoints)
+    latest = resume(store, cfg, must_match=RESUME_MUST_MATCH, tag="supervise")
     if latest is not None:
-        state = mgr.restore(latest, args=ocp.args.StandardRestore(state))
-    agent, replay = state["agent"], state["replay"]
+        state = store.restore(latest, state)
     metrics_path, eval_path = run_dir / "metrics.jsonl", run_dir / "eval.jsonl"
     jsonl_keep(metrics_path, latest)
     evals = jsonl_keep(eval_path, latest)
-    start, updates = int(state["progress"]["round"]), int(state["progress"]["updates"])
+    start = int(state["progress"]["round"])
     per_round = cfg.steps_per_round
     backend = "mjx" if parse_task(task).suite == "pointmass" else physics_backend(cfg.physics.backend)
     print(f"[supervise] {task} seed {seed}: {cfg.reward.method}, {cfg.rounds} rounds x {cfg.n_envs} envs x "
           f"{cfg.episode_length} steps, physics {backend}, buffer {cfg.buffer_capacity}, out {run_dir}", flush=True)
     progress = Progress("supervise", cfg.rounds, unit="rounds", start=start, what=f"{task} seed {seed}: compiling")
-    t_last = time.perf_counter()
-    try:
-        for r in range(start, cfg.rounds):
-            agent, replay, updates, row, updated = train_round(ctx, agent, replay, updates, r)
-            collected = row["step"]
-            if updated:
-                stop_if_nonfinite(row, collected, lambda: latest_saved(mgr), run_dir / "checkpoints",
-                                  what="training metrics")
-            now = time.perf_counter()
-            row["steps_per_s"] = per_round / (now - t_last)
-            t_last = now
-            jsonl_append(metrics_path, row)
-            last = r == cfg.rounds - 1
-            if last or collected // cfg.eval_every > (collected - per_round) // cfg.eval_every:
-                k_eval = round_keys(ctx.key, r)[3]
-                ev = evaluate(ctx.env, ctx.told, agent.params, cfg, k_eval, collected,
-                              gif_envs=cfg.gif_episodes if last else 0, mesh=ctx.mesh)
-                gif = ev.pop("gif", None)
-                if gif is not None:
-                    _write_gif(run_dir / f"rollout_{collected}.gif", gif)
-                evals.append(ev)
-                jsonl_append(eval_path, ev)
-                print(f"[supervise] {task} seed {seed} step {collected}: eval success {ev['success_rate']:.1f}% "
-                      f"return {ev['return']:.2f}", flush=True)
-            progress.update(r + 1, force=True, what=f"{task} seed {seed} training", step=collected,
-                            reward=row["episode_reward"], gt=row["episode_gt_reward"])
-            if last or (r + 1) % cfg.ckpt_every == 0:
-                progress_state = {"round": jnp.asarray(r + 1, jnp.int32), "updates": jnp.asarray(updates, jnp.int32)}
-                save_checkpoint(mgr, collected, {"agent": agent, "replay": replay, "progress": progress_state})
-            if on_round is not None:
-                on_round(r)
-    finally:
-        progress.close()
-        mgr.wait_until_finished()
-        mgr.close()
+    t_last = [time.perf_counter()]
+
+    def step_fn(run, rounds_done: int):  # run: (agent, replay, updates); rounds_done = r + 1 after round r
+        agent, replay, updates, row = train_round(ctx, *run, rounds_done - 1)
+        return (agent, replay, updates), row
+
+    def log(rounds_done: int, row: dict) -> None:
+        now = time.perf_counter()
+        row["steps_per_s"], t_last[0] = per_round / (now - t_last[0]), now
+        jsonl_append(metrics_path, row)
+        progress.update(rounds_done, force=True, what=f"{task} seed {seed} training", step=row["step"],
+                        reward=row["episode_reward"], gt=row["episode_gt_reward"])
+
+    def report(rounds_done: int, run) -> None:  # evaluations, before the round's checkpoint
+        collected, last = rounds_done * per_round, rounds_done == cfg.rounds
+        if last or collected // cfg.eval_every > (collected - per_round) // cfg.eval_every:
+            k_eval = round_keys(ctx.key, rounds_done - 1)[3]
+            ev = evaluate(ctx.env, ctx.told, run[0].params, cfg, k_eval, collected,
+                          gif_envs=cfg.gif_episodes if last else 0, mesh=ctx.mesh)
+            gif = ev.pop("gif", None)
+            if gif is not None:
+                _write_gif(run_dir / f"rollout_{collected}.gif", gif)
+            evals.append(ev)
+            jsonl_append(eval_path, ev)
+            print(f"[supervise] {task} seed {seed} step {collected}: eval success {ev['success_rate']:.1f}% "
+                  f"return {ev['return']:.2f}", flush=True)
+
+    def save(rounds_done: int, run) -> None:
+        agent, replay, updates = run
+        done = {"round": jnp.asarray(rounds_done, jnp.int32), "updates": jnp.asarray(updates, jnp.int32)}
+        store.save(rounds_done * per_round, {"agent": agent, "replay": replay, "progress": done})
+
+    hooks = Hooks(log=log, save=save, ckpt_every=cfg.ckpt_every, report=report,
+                  after=None if on_round is None else lambda rounds_done: on_round(rounds_done - 1),
+                  checked=lambda row: row if row["step"] >= cfg.tdmpc.seed_steps else {},  # once TD-MPC updates
+                  what="training metrics", close=(progress.close,))
+    run = (state["agent"], state["replay"], int(state["progress"]["updates"]))
+    agent, replay, _ = train_loop(run, range(start + 1, cfg.rounds + 1), step_fn, hooks, store)
     if evals:
         atomic_write_text(run_dir / "result.json",
                           json.dumps({"task": task, "seed": seed, "method": cfg.reward.method, **evals[-1]}))

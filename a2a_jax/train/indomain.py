@@ -17,13 +17,14 @@ the first 100 steps, then a decay ramping up to 0.99). ``precision=bfloat16`` co
 bf16 with float32 parameters, norms, softmax and loss.
 
 Outputs under ``out_dir`` (locked for the run; the machinery of :mod:`a2a_jax.runs`):
-``config.yaml``; ``checkpoints/<step>`` (orbax, atomic); ``metrics.csv`` and ``metrics.jsonl``
+``config.yaml``; ``checkpoints/<step>`` (orbax, atomic, with its sha256 in ``checksums.json``); ``metrics.csv`` and ``metrics.jsonl``
 (step, loss, grad_norm, steps_per_s); TensorBoard events in ``tb/`` when ``tensorboardX`` is
 importable; ``samples/step_XXXXXXX.gif`` (EMA model, DDIM with guidance; ground truth left, sample
 right, latents shown through a linear latent->RGB preview). ``resume=true`` restores the newest
 checkpoint and continues bit-exactly: the batch, timesteps and noise of step s are drawn from
-``fold_in(key(seed), s)``. A non-finite loss stops the run naming the step and the last good
-checkpoint.
+``fold_in(key(seed), s)``; a checkpoint that does not verify is named and set aside, and the run
+resumes from the newest that does. A non-finite loss stops the run naming the step and the last
+good checkpoint.
 """
 
 from __future__ import annotations
@@ -31,18 +32,16 @@ from __future__ import annotations
 import dataclasses
 import functools
 import pathlib
-import time
 from typing import Any, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
-import orbax.checkpoint as ocp
 from flax import struct
 from jax.sharding import NamedSharding
 
-from a2a_jax.config import ConfigError, load_cli_config, load_config, setting
+from a2a_jax.config import ConfigError, load_cli_config, setting
 from a2a_jax.data.latents import LATENT_RGB, LatentClips, load_latent_cache, save_latent_cache, synthetic_clips
 from a2a_jax.diffusion.loss import diffusion_loss
 from a2a_jax.diffusion.sampling import SamplerConfig, sample
@@ -58,18 +57,7 @@ from a2a_jax.models.indomain_unet import (
     param_count,
 )
 from a2a_jax.parallel import batch_sharding, check_divisible, device_mesh, replicate
-from a2a_jax.progress import Progress
-from a2a_jax.runs import (
-    LogWindow,
-    ScalarLog,
-    checkpoint_manager,
-    init_key,
-    latest_saved,
-    output_lock,
-    restore_or_fresh,
-    save_checkpoint,
-    stop_if_nonfinite,
-)
+from a2a_jax.runs import Checkpoints, Hooks, RunKind, StepLog, init_key, output_lock, resume, train_loop
 
 PRECISIONS = {"float32": jnp.float32, "bfloat16": jnp.bfloat16}
 
@@ -137,7 +125,13 @@ def dataset_from_config(cfg: IndomainTrainConfig) -> LatentClips:
     if path is None:
         return synthetic_clips(d.synthetic_clips, m.frames, m.latent_size, d.synthetic_text_len, m.text_dim,
                                channels=m.latent_channels, seed=cfg.seed)
-    if path.is_dir() and (path / "manifest.json").exists():
+    if not path.exists():
+        raise MissingFileError(f"data.path {str(path)!r} does not exist; give a latent cache (.npz), a demos folder "
+                               "(a2a collect) or data.path=\"\" for synthetic clips")
+    if path.is_dir():
+        from a2a_jax.data.loaders import Demos
+
+        Demos(path)  # a folder that is not a complete dataset is named here
         return demos_cache(cfg)
     return load_latent_cache(path)
 
@@ -321,9 +315,9 @@ def train(cfg: IndomainTrainConfig, dataset: LatentClips | None = None) -> Train
 
 
 def _train(cfg: IndomainTrainConfig, dataset: LatentClips, run_dir: pathlib.Path) -> TrainResult:
-    model = IndomainUNet(cfg.model, dtype=PRECISIONS[cfg.precision])
+    model = indomain_model(cfg)
     schedule = schedule_from_config(cfg.schedule)
-    mgr = checkpoint_manager(run_dir, cfg.keep_checkpoints)
+    store = Checkpoints(run_dir, cfg.keep_checkpoints)
     state = init_state(init_key(cfg.seed), model=model, optim=cfg.optim, text_len=dataset.text.shape[1])
     mesh = device_mesh(cfg.devices)
     check_divisible(cfg.batch_size, mesh, "batch_size")
@@ -331,44 +325,27 @@ def _train(cfg: IndomainTrainConfig, dataset: LatentClips, run_dir: pathlib.Path
     # Commit every input of train_step (replicated over the mesh; one device when devices=1):
     # restored arrays are committed, and a committed/uncommitted mix would recompile.
     state = replicate(state, mesh)
-    state, latest = restore_or_fresh(mgr, run_dir, state, cfg, must_match=RESUME_MUST_MATCH, tag="indomain")
+    latest = resume(store, cfg, must_match=RESUME_MUST_MATCH, tag="indomain")
+    if latest is not None:
+        state = store.restore(latest, state)
     print(f"[indomain] {param_count(state.params) / 1e6:.2f}M parameters, {len(dataset.latents)} clips, "
           f"{cfg.steps} steps, batch {cfg.batch_size} on {mesh.devices.size} device(s), {cfg.precision}, out {run_dir}")
 
     latents, text, schedule, seed = replicate((dataset.latents, dataset.text, schedule, np.int32(cfg.seed)), mesh)
-    log = ScalarLog(run_dir, latest, "indomain")
     start = int(state.step)
-    losses: list[float] = []
-    window = LogWindow()
-    progress = Progress("indomain", cfg.steps, start=start, what="compiling the train step")
-    t_last = time.perf_counter()
-    try:
-        for step in range(start + 1, cfg.steps + 1):
-            state, metrics = train_step(
-                state, latents, text, schedule, seed, model=model, optim=cfg.optim, batch_size=cfg.batch_size,
-                text_drop_prob=cfg.text_drop_prob, min_snr_gamma=cfg.min_snr_gamma, batch_sharding=split,
-            )
-            loss = float(metrics["loss"])
-            stop_if_nonfinite({"loss": loss}, step, lambda: latest_saved(mgr), run_dir / "checkpoints")
-            losses.append(loss)
-            window.add(loss, float(metrics["grad_norm"]))
-            if step % cfg.log_every == 0 or step == cfg.steps:
-                row = window.row(step, time.perf_counter() - t_last)
-                log.write(row)
-                progress.update(step, force=True, what="training", loss=row["loss"], grad=row["grad_norm"])
-                t_last = time.perf_counter()
-            else:
-                progress.update(step, what="training")
-            if step % cfg.ckpt_every == 0 or step == cfg.steps:
-                save_checkpoint(mgr, step, state)
-            if cfg.sample_every > 0 and (step % cfg.sample_every == 0 or step == cfg.steps):
-                _write_samples(run_dir, step, state, dataset, schedule, model, cfg)
-    finally:
-        progress.close()
-        mgr.wait_until_finished()
-        mgr.close()
-        log.close()
-    return TrainResult(run_dir, state, losses, start)
+    log = StepLog(run_dir, latest, "indomain", total=cfg.steps, every=cfg.log_every, start=start)
+
+    def step_fn(state: TrainState, step: int):
+        return train_step(state, latents, text, schedule, seed, model=model, optim=cfg.optim, batch_size=cfg.batch_size,
+                          text_drop_prob=cfg.text_drop_prob, min_snr_gamma=cfg.min_snr_gamma, batch_sharding=split)
+
+    def report(step: int, state: TrainState) -> None:
+        if cfg.sample_every > 0 and (step % cfg.sample_every == 0 or step == cfg.steps):
+            _write_samples(run_dir, step, state, dataset, schedule, model, cfg)
+
+    hooks = Hooks(log=log, save=store.save, ckpt_every=cfg.ckpt_every, report=report, close=(log.close,))
+    state = train_loop(state, range(start + 1, cfg.steps + 1), step_fn, hooks, store)
+    return TrainResult(run_dir, state, log.losses, start)
 
 
 def _write_samples(run_dir, step, state, dataset, schedule, model, cfg: IndomainTrainConfig) -> None:
@@ -381,20 +358,17 @@ def _write_samples(run_dir, step, state, dataset, schedule, model, cfg: Indomain
     write_sample_gif(run_dir / "samples" / f"step_{step:07d}.gif", truth, sample)
 
 
-def load_indomain(run_dir: str | pathlib.Path, step: int | None = None, *, ema: bool = True):
-    """(model, params, config) from a training run; the newest checkpoint unless ``step`` is given."""
-    run_dir = pathlib.Path(run_dir)
-    cfg = load_config(IndomainTrainConfig, run_dir / "config.yaml")
-    model = IndomainUNet(cfg.model, dtype=PRECISIONS[cfg.precision])
-    mgr = checkpoint_manager(run_dir, cfg.keep_checkpoints)
-    step = mgr.latest_step() if step is None else step
-    if step is None:
-        raise MissingFileError(f"no checkpoints in {run_dir / 'checkpoints'}")
-    target = jax.eval_shape(lambda: init_state(jax.random.key(0), model=model, optim=cfg.optim,
-                                               text_len=cfg.data.synthetic_text_len))
-    state = mgr.restore(step, args=ocp.args.StandardRestore(target))
-    mgr.close()
-    return model, (state.ema_params if ema else state.params), cfg
+def indomain_model(cfg: IndomainTrainConfig) -> IndomainUNet:
+    return IndomainUNet(cfg.model, dtype=PRECISIONS[cfg.precision])
+
+
+def _abstract_state(cfg: IndomainTrainConfig, model: IndomainUNet) -> TrainState:
+    return jax.eval_shape(lambda: init_state(jax.random.key(0), model=model, optim=cfg.optim,
+                                             text_len=cfg.data.synthetic_text_len))
+
+
+# a run of this trainer for a2a_jax.runs.load_run: its ``state.ema_params`` sample, ``state.params`` are the online weights
+INDOMAIN_RUN = RunKind(IndomainTrainConfig, indomain_model, _abstract_state, "train-indomain")
 
 
 def cli_train_indomain(overrides: Sequence[str]) -> int:
