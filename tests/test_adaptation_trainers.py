@@ -71,13 +71,17 @@ def world(tmp_path_factory):
     return root, demos, paths
 
 
-def ft_config(world, out, **changes) -> FinetuneConfig:
+def ft_args(world, out, **changes) -> list[str]:
+    """The ``a2a finetune config=finetune_tiny`` overrides of a run on the tiny world in ``out``."""
     root, demos, paths = world
     over = [f"out_dir={out}", f"data.demos={demos}", f"animatediff.base={paths['base']}",
             f"animatediff.motion_adapter={paths['motion_adapter']}", f"animatediff.latent_size={PX // 2}",
             "tiny_model=false"]
-    over += [f"{k}={v}" for k, v in changes.items()]
-    return load_config(FinetuneConfig, "finetune_tiny", over)
+    return over + [f"{k}={v}" for k, v in changes.items()]
+
+
+def ft_config(world, out, **changes) -> FinetuneConfig:
+    return load_config(FinetuneConfig, "finetune_tiny", ft_args(world, out, **changes))
 
 
 def db_config(world, out, **changes) -> DreamBoothConfig:
@@ -256,6 +260,51 @@ def test_killed_and_resumed_finetune_equals_uninterrupted(world, finetuned, tmp_
     for pa, pb in zip(sa["optimizer"]["state"].values(), sb["optimizer"]["state"].values()):
         assert torch.equal(pa["exp_avg"], pb["exp_avg"]) and torch.equal(pa["exp_avg_sq"], pb["exp_avg_sq"])
     assert not list((tmp_path / "split" / "checkpoints").glob(".*"))  # no temp folder left behind
+
+
+def test_a_corrupt_torch_checkpoint_is_skipped_on_resume_and_refused_when_none_verifies(world, finetuned, tmp_path,
+                                                                                          capsys):
+    from test_runs import damage_checkpoint
+
+    changes = {"data.cache": finetuned[1].run_dir / "latents.npz", "steps": 4, "ckpt_every": 2, "log_every": 1,
+               "keep_checkpoints": 3}
+    whole = adaptation.finetune(ft_config(world, tmp_path / "run", **changes))
+    ckpts = tmp_path / "run" / "checkpoints"
+    damage_checkpoint(ckpts / "step_0000004", "flip")
+    resumed = adaptation.finetune(ft_config(world, tmp_path / "run", resume=True, **changes))
+    said = capsys.readouterr().out
+    assert "checkpoint step 4 in" in said and "state.safetensors does not match its sha256" in said
+    assert resumed.start_step == 2 and resumed.losses == whole.losses[2:]
+    for step in (2, 4):
+        damage_checkpoint(ckpts / f"step_{step:07d}", "truncate")
+    assert cli.main(["finetune", "config=finetune_tiny", *ft_args(world, tmp_path / "run", resume="true", **changes)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "verifies (step 4: state.json does not match its sha256" in err
+
+
+def test_a_pickle_in_a_run_folder_is_refused_and_never_run(world, finetuned, tmp_path, capsys):
+    """A crafted ``state.pt`` (a pickle that would create a file when loaded) is never unpickled."""
+    import pickle
+    import shutil
+
+    marker = tmp_path / "pwned"
+
+    class Crafted:
+        def __reduce__(self):
+            return open, (str(marker), "w")
+
+    argv = ["finetune", "config=finetune_tiny", *ft_args(world, tmp_path / "run", steps=2, ckpt_every=2,
+                                                          **{"data.cache": finetuned[1].run_dir / "latents.npz"})]
+    assert cli.main(argv) == 0
+    step = tmp_path / "run" / "checkpoints" / "step_0000002"
+    shutil.rmtree(step)
+    step.mkdir()
+    (step / "state.pt").write_bytes(pickle.dumps({"step": Crafted()}))
+    capsys.readouterr()
+    assert cli.main(argv + ["steps=4", "resume=true"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no checkpoint in" in err and "has no checksums.json" in err, err
+    assert not marker.exists()
 
 
 def test_nan_loss_stops_naming_the_step(world, finetuned, tmp_path):

@@ -151,6 +151,31 @@ def test_nan_loss_stops_naming_the_step_and_keeps_the_last_good_checkpoint(tiny,
     assert all(np.isfinite(np.asarray(p)).all() for p in jax.tree.leaves(params))
 
 
+def test_a_corrupt_checkpoint_is_named_and_resume_falls_back_or_refuses(tiny, tmp_path, capsys):
+    from test_runs import damage_checkpoint
+
+    from a2a_jax import cli
+
+    _, data, _, _ = tiny
+    cache, out = tmp_path / "clips.npz", tmp_path / "run"
+    save_latent_cache(cache, data)
+    argv = ["train-indomain", "config=indomain_tiny", f"data.path={cache}", "sample_every=0", "log_every=1000",
+            "ckpt_every=2", f"out_dir={out}"]
+    assert cli.main(argv + ["steps=4"]) == 0
+    damage_checkpoint(out / "checkpoints" / "4", "flip")
+    assert cli.main(argv + ["steps=6", "resume=true"]) == 0
+    said = capsys.readouterr().out
+    assert f"checkpoint step 4 in {out / 'checkpoints'} does not verify" in said and "does not match its sha256" in said
+    assert "resuming from step 2, the newest checkpoint that verifies" in said
+    assert [json.loads(line)["step"] for line in (out / "metrics.jsonl").read_text().splitlines()] == [4, 6]
+    assert (out / "unverified_checkpoints" / "4").is_dir()  # set aside, not deleted
+    for step in Checkpoints(out).steps():
+        damage_checkpoint(out / "checkpoints" / str(step), "truncate")
+    assert cli.main(argv + ["steps=8", "resume=true"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no checkpoint in" in err and "verifies (step 6: default/_METADATA" in err
+
+
 def test_overfit_one_clip_reconstructs_it_by_continued_denoising(tiny, tmp_path):
     cfg, data, model, init = tiny
     one = LatentClips(np.repeat(data.latents[:1], 8, 0), np.repeat(data.text[:1], 8, 0), data.prompts[:1] * 8)

@@ -132,6 +132,27 @@ def test_idm_loss_falls_and_resume_equals_uninterrupted_run(tmp_path):
         train_idm(cfg, data)
 
 
+def test_idm_resume_skips_a_corrupt_checkpoint_and_refuses_when_none_verifies(tmp_path, capsys):
+    from test_runs import damage_checkpoint
+
+    from a2a_jax.runs import CheckpointError
+
+    data = _square_transitions(n_eps=2)
+    cfg = IDMTrainConfig(model=TINY_IDM, epochs=4, batch_size=8, ckpt_every=2, keep_checkpoints=2, log_every=1000,
+                         out_dir=str(tmp_path / "run"))
+    full = train_idm(dataclasses.replace(cfg, out_dir=str(tmp_path / "full"), epochs=6), data)
+    train_idm(cfg, data)  # 4 epochs of 3 steps: checkpoints 10 and 12 kept
+    damage_checkpoint(tmp_path / "run" / "checkpoints" / "12", "flip")
+    resumed = train_idm(dataclasses.replace(cfg, epochs=6, resume=True), data)
+    assert resumed.start_step == 10 and "checkpoint step 12 in" in capsys.readouterr().out
+    for a, b in zip(jax.tree.leaves(full.state.params), jax.tree.leaves(resumed.state.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    for step in (16, 18):
+        damage_checkpoint(tmp_path / "run" / "checkpoints" / str(step), "truncate")
+    with pytest.raises(CheckpointError, match=r"no checkpoint in .* verifies \(step 18: default/_METADATA .*; step 16"):
+        train_idm(dataclasses.replace(cfg, epochs=8, resume=True), data)
+
+
 def test_idm_pairs_with_gaps_target_the_mean_action_and_stay_inside_the_episode():
     from a2a_jax.planning.train_idm import pair_gaps
 

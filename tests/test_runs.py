@@ -20,7 +20,7 @@ from a2a_jax.data.collect import CollectConfig, PolicySpec, build_manifest, plan
 from a2a_jax.data.format import write_manifest, write_npz
 from a2a_jax.progress import Progress, eta_seconds
 from a2a_jax.rewards.source import RewardConfig, reward_composition
-from a2a_jax.runs import OutputLockedError, jsonl_keep, output_lock
+from a2a_jax.runs import CheckpointError, Checkpoints, OutputLockedError, jsonl_keep, output_lock
 from a2a_jax.stacks import AnimateDiffConfig
 
 
@@ -44,6 +44,21 @@ def write_demos(root, size: int = 64, episodes: int = 2, steps: int = 6) -> Coll
         done[plan.file] = shard_entry(plan, arrays, root / plan.file)
     write_manifest(root, build_manifest(cfg, plans, done))
     return cfg
+
+
+def damage_checkpoint(folder, how: str) -> None:
+    """``flip``: 16 bytes of the largest file under ``folder`` inverted; ``truncate``: its
+    metadata (orbax ``_METADATA``, torch ``state.json``) cut in half."""
+    if how == "flip":
+        path = max((p for p in folder.rglob("*") if p.is_file() and p.name != "checksums.json"),
+                   key=lambda p: p.stat().st_size)
+        data = bytearray(path.read_bytes())
+        mid = len(data) // 2
+        data[mid:mid + 16] = bytes(b ^ 0xFF for b in data[mid:mid + 16])
+    else:
+        path = next(p for p in folder.rglob("*") if p.name in ("_METADATA", "state.json"))
+        data = path.read_bytes()[: path.stat().st_size // 2]
+    path.write_bytes(bytes(data))
 
 
 def run_cli(capsys, *argv) -> tuple[int, str]:
@@ -100,6 +115,56 @@ def test_collect_refuses_an_unrelated_folder_and_another_configs_dataset(tmp_pat
     write_demos(demos)
     rc, err = run_cli(capsys, "collect", "config=collect_tiny", f"out={demos}", "seed=1")
     assert rc == 2 and len(err.splitlines()) == 1 and "another config" in err and str(demos) in err
+
+
+def test_the_cli_refuses_a_second_writer_before_importing_the_verb(tmp_path):
+    with output_lock(tmp_path / "run"):
+        out = subprocess.run([sys.executable, "-c", "import sys; from a2a_jax import cli\n"
+                              f"rc = cli.main(['train-indomain', 'out_dir={tmp_path / 'run'}'])\n"
+                              "print(rc, 'a2a_jax.train.indomain' in sys.modules, 'jax' in sys.modules)"],
+                             capture_output=True, text=True)
+    assert out.stdout.split() == ["2", "False", "False"], out
+    assert len(out.stderr.strip().splitlines()) == 1 and "is being written by another a2a process" in out.stderr
+
+
+def test_collects_refusal_names_its_out_key(tmp_path, capsys):
+    with output_lock(tmp_path / "demos"):
+        rc, err = run_cli(capsys, "collect", "config=collect_tiny", f"out={tmp_path / 'demos'}")
+    assert rc == 2 and len(err.splitlines()) == 1 and err.endswith("choose another out=") and "out_dir" not in err
+
+
+@pytest.mark.parametrize("how", ["flip", "truncate"])
+def test_checkpoints_that_do_not_verify_are_named_and_set_aside(tmp_path, capsys, how):
+    store = Checkpoints(tmp_path / "run")
+    state = {"w": np.arange(4096, dtype=np.float32)}
+    for step in (1, 2):
+        store.save(step, state)
+    store.close()
+    damage_checkpoint(store.folder(2), how)
+    assert store.last_good() == 1 and "does not match its sha256" in store.problem(2)
+    assert store.newest("t") == 1
+    out = capsys.readouterr().out
+    assert f"checkpoint step 2 in {store.root} does not verify" in out and "resuming from step 1" in out
+    assert (tmp_path / "run" / "unverified_checkpoints" / "2").is_dir() and store.steps() == [1]  # nothing lost
+    np.testing.assert_array_equal(store.restore(1, state)["w"], state["w"])
+    damage_checkpoint(store.folder(1), how)
+    with pytest.raises(CheckpointError, match=r"no checkpoint in .*checkpoints verifies \(step 1: .*\)"):
+        store.newest("t")
+    assert store.steps() == [1]  # a refusal moves nothing
+
+
+def test_a_failed_start_leaves_no_folder_and_a_missing_data_path_is_one_line(tmp_path, capsys):
+    out = tmp_path / "run"
+    rc, err = run_cli(capsys, "train-indomain", "config=indomain_tiny", f"data.path={tmp_path / 'nowhere.npz'}",
+                      f"out_dir={out}")
+    assert rc == 2 and len(err.splitlines()) == 1 and "nowhere.npz" in err and "does not exist" in err, err
+    assert not out.exists()
+    demos = tmp_path / "demos"
+    write_demos(demos)
+    (demos / "manifest.json").unlink()
+    rc, err = run_cli(capsys, "train-indomain", "config=indomain_tiny", f"data.path={demos}", f"out_dir={out}")
+    assert rc == 2 and len(err.splitlines()) == 1 and str(demos / "manifest.json") in err, err
+    assert not out.exists()
 
 
 # ------------------------------------------------------------------------------------ errors

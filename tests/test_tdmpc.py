@@ -116,6 +116,29 @@ def test_resume_after_kill_equals_uninterrupted_run(tmp_path):
         train_run(cfg, "pointmass", 3, tmp_path / "cut")
 
 
+def test_resume_falls_back_past_a_corrupt_checkpoint_to_the_same_result(tmp_path, capsys):
+    from test_runs import damage_checkpoint
+
+    from a2a_jax.runs import CheckpointError, Checkpoints
+
+    over = ["train_steps=1000", "tdmpc.seed_steps=200", "eval_every=600", "ckpt_every=2", "eval_episodes=4"]
+    cfg = load_config(SuperviseConfig, "tdmpc_tiny", over)
+    full = train_run(cfg, "pointmass", 3, tmp_path / "run")
+    store = Checkpoints(tmp_path / "run")
+    older, newest = store.steps()
+    damage_checkpoint(store.folder(newest), "flip")
+    resumed = train_run(load_config(SuperviseConfig, "tdmpc_tiny", over + ["resume=true"]), "pointmass", 3,
+                        tmp_path / "run")
+    assert f"checkpoint step {newest} in" in capsys.readouterr().out
+    assert resumed.start_round == older // cfg.steps_per_round
+    for a, b in zip(jax.tree.leaves((full.agent, full.replay)), jax.tree.leaves((resumed.agent, resumed.replay))):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    for step in store.steps():
+        damage_checkpoint(store.folder(step), "truncate")
+    with pytest.raises(CheckpointError, match="no checkpoint in .* verifies"):
+        train_run(load_config(SuperviseConfig, "tdmpc_tiny", over + ["resume=true"]), "pointmass", 3, tmp_path / "run")
+
+
 def test_tadpole_rewards_enter_the_replay_buffer(tmp_path):
     """A TADPoLe run on the point mass with a fake ε model and a pooling frame encoder: the
     buffer holds exactly the rewards of the recorded episodes' windows (not the env's reward)."""

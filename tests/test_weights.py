@@ -45,8 +45,8 @@ def test_weights_and_the_loader_share_one_file_rule(tmp_path, capsys):
 
     root = tmp_path / "stable-diffusion-v1-5"
     files = {"model_index.json": b"{}", "unet/config.json": b"{}", "unet/diffusion_pytorch_model.fp16.safetensors": b"x",
-             "vae/config.json": b"{}", "vae/diffusion_pytorch_model.bin": b"x", "text_encoder/config.json": b"{}",
-             "text_encoder/model.safetensors.index.json": b'{"weight_map": {"a": "model-1.safetensors"}}',
+             "vae/config.json": b"{}", "vae/diffusion_pytorch_model.fp16.bin": b"x", "text_encoder/config.json": b"{}",
+             "text_encoder/model.fp16.safetensors.index.json": b'{"weight_map": {"a": "model-1.safetensors"}}',
              "text_encoder/model-1.safetensors": b"x", "tokenizer/tokenizer.json": b"{}",
              "scheduler/scheduler_config.json": b"{}"}
     for name, data in files.items():
@@ -55,12 +55,12 @@ def test_weights_and_the_loader_share_one_file_rule(tmp_path, capsys):
     assert "present    stable-diffusion-v1-5/" in report(WeightsConfig(root=str(tmp_path)))[0]
     check_folder(str(root), "base", base_required("fp16"))  # the loader takes the same folder
     (root / "text_encoder/model-1.safetensors").write_bytes(b"")  # an empty shard
-    (root / "vae/diffusion_pytorch_model.bin").write_bytes(b"")  # an empty file
+    (root / "vae/diffusion_pytorch_model.fp16.bin").write_bytes(b"")  # an empty file
     text = report(WeightsConfig(root=str(tmp_path)))[0]
     assert "incomplete stable-diffusion-v1-5/" in text
-    assert "missing stable-diffusion-v1-5/vae/diffusion_pytorch_model.bin is empty (0 bytes)" in text
-    assert "text_encoder/model.safetensors.index.json names shard model-1.safetensors, which is empty" in text
-    with pytest.raises(FileNotFoundError, match="diffusion_pytorch_model.bin is empty"):
+    assert "missing stable-diffusion-v1-5/vae/diffusion_pytorch_model.fp16.bin is empty (0 bytes)" in text
+    assert "text_encoder/model.fp16.safetensors.index.json names shard model-1.safetensors, which is empty" in text
+    with pytest.raises(FileNotFoundError, match="diffusion_pytorch_model.fp16.bin is empty"):
         check_folder(str(root), "base", base_required("fp16"))
     assert main(["weights", f"root={tmp_path}", "table=planning_metaworld"]) == 1
-    assert "vae/diffusion_pytorch_model.bin is empty (0 bytes)" in capsys.readouterr().out
+    assert "vae/diffusion_pytorch_model.fp16.bin is empty (0 bytes)" in capsys.readouterr().out

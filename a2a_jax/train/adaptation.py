@@ -21,9 +21,10 @@ CLI glue only; the configs live in :mod:`ports.adaptation_config`, the torch tra
   ``AnimateDiffConfig(..., dreambooth=<out_dir>/lora)``, mode ``dreambooth``.
 
 Both write ``config.yaml``, ``metrics.csv`` / ``metrics.jsonl`` (step, loss, grad_norm,
-steps_per_s), and ``checkpoints/step_XXXXXXX/state.pt`` (trainable parameters, AdamW and
-grad-scaler state, step, torch RNG state) written to a temporary folder and renamed when complete.
-``resume=true`` continues from the newest checkpoint and gives the same result as an
+steps_per_s), and ``checkpoints/step_XXXXXXX/`` (``state.safetensors`` + ``state.json``, no pickle:
+trainable parameters, AdamW and grad-scaler state, step, torch RNG state) written to a temporary
+folder, renamed when complete, then verified by ``checksums.json``.
+``resume=true`` continues from the newest checkpoint that verifies and gives the same result as an
 uninterrupted run: the batch, timesteps, noise and text dropout of step s are drawn from
 generators seeded by (seed, s). A non-finite loss stops the run naming the step and the last good
 checkpoint. The output folder is locked for the run (:mod:`a2a_jax.runs`).
