@@ -159,7 +159,7 @@ def test_a_corrupt_checkpoint_is_named_and_resume_falls_back_or_refuses(tiny, tm
     _, data, _, _ = tiny
     cache, out = tmp_path / "clips.npz", tmp_path / "run"
     save_latent_cache(cache, data)
-    argv = ["train-indomain", "config=indomain_tiny", f"data.path={cache}", "sample_every=0", "log_every=1000",
+    argv = ["train-indomain", "config=indomain_tiny", f"data.path={cache}", "sample_every=0", "log_every=2",
             "ckpt_every=2", f"out_dir={out}"]
     assert cli.main(argv + ["steps=4"]) == 0
     damage_checkpoint(out / "checkpoints" / "4", "flip")
@@ -167,7 +167,7 @@ def test_a_corrupt_checkpoint_is_named_and_resume_falls_back_or_refuses(tiny, tm
     said = capsys.readouterr().out
     assert f"checkpoint step 4 in {out / 'checkpoints'} does not verify" in said and "does not match its sha256" in said
     assert "resuming from step 2, the newest checkpoint that verifies" in said
-    assert [json.loads(line)["step"] for line in (out / "metrics.jsonl").read_text().splitlines()] == [4, 6]
+    assert [json.loads(line)["step"] for line in (out / "metrics.jsonl").read_text().splitlines()] == [2, 4, 6]
     assert (out / "unverified_checkpoints" / "4").is_dir()  # set aside, not deleted
     for step in Checkpoints(out).steps():
         damage_checkpoint(out / "checkpoints" / str(step), "truncate")

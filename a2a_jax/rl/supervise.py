@@ -19,9 +19,10 @@ of any adaptation mode, and its prior strength) is :mod:`a2a_jax.rewards.source`
 
 Outputs, per task and seed, under ``out_dir/<task>/<method>/seed_<k>``: ``config.yaml``,
 ``checkpoints/<agent step>`` (orbax, atomic, with its sha256 in ``checksums.json``: agent,
-optimizer states, replay buffer, progress; ``ckpt_every`` rounds), ``metrics.jsonl`` (one row per round; rows past the restored checkpoint are
-dropped on resume), ``eval.jsonl``, ``rollout_<step>.gif``, ``result.json``. ``resume=true``
-continues a killed run bit-exactly: every random draw of round r comes from ``fold_in(seed, r)``.
+optimizer states, replay buffer, progress; ``ckpt_every`` rounds), ``metrics.jsonl`` (one row per
+round; rows past the restored checkpoint are dropped on resume), ``eval.jsonl``,
+``rollout_<step>.gif``, ``result.json``. ``resume=true`` continues a killed run bit-exactly from
+the newest checkpoint that verifies: every random draw of round r comes from ``fold_in(seed, r)``.
 A run holds its folder's lock (:mod:`a2a_jax.runs`, which also gives the resume rule and the NaN stop).
 
 ``devices=N`` (0: all) runs data parallel on N devices (:mod:`a2a_jax.parallel`): the envs of a
