@@ -82,8 +82,8 @@ def output_lock(folder: str | pathlib.Path, key: str = "out_dir", *, hand_over: 
     block; refuses (``OutputLockedError``, naming the holder's pid and the setting ``key`` that
     names the folder) while another holds it. ``hand_over``: the first ``output_lock(out)`` inside
     the block takes this lock over instead of refusing (the CLI locks a verb's folder before its
-    imports). A folder this call created goes again when the block fails having done no work
-    (:func:`did_no_work`)."""
+    imports). A folder this call created (with the parents it made) goes again when the block
+    fails having done no work (:func:`did_no_work`)."""
     folder = pathlib.Path(folder)
     real = os.path.realpath(folder)
     if _HANDED_OVER.get(real) is False:
@@ -93,7 +93,7 @@ def output_lock(folder: str | pathlib.Path, key: str = "out_dir", *, hand_over: 
         finally:
             _HANDED_OVER[real] = False
         return
-    created = not folder.exists()
+    created = [p for p in (folder, *folder.parents) if not p.exists()]  # the folder, then the parents made for it
     folder.mkdir(parents=True, exist_ok=True)
     fd = os.open(folder / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
     try:
@@ -112,6 +112,9 @@ def output_lock(folder: str | pathlib.Path, key: str = "out_dir", *, hand_over: 
         except BaseException:
             if created and did_no_work(folder):
                 shutil.rmtree(folder, ignore_errors=True)
+                for parent in created[1:]:
+                    with contextlib.suppress(OSError):
+                        parent.rmdir()
             raise
     finally:
         if hand_over:

@@ -63,8 +63,9 @@ def _checkpoints(run_dir: pathlib.Path):
 
 def load_agent(run_dir: str | pathlib.Path, task: str, step: int | None = None) -> TrainedAgent:
     """The agent of the supervise run at ``run_dir``, checked to be ``task``'s, at checkpoint
-    ``step`` (default the newest). FileNotFoundError names a missing run, config or checkpoint;
-    ConfigError (a ValueError) names a task or parameter shape that does not match."""
+    ``step`` (default the newest that verifies). FileNotFoundError names a missing run, config or
+    checkpoint; CheckpointError one that does not verify; ConfigError (a ValueError) a task or
+    parameter shape that does not match."""
     import orbax.checkpoint as ocp
 
     from a2a_jax.config import load_config
@@ -83,10 +84,13 @@ def load_agent(run_dir: str | pathlib.Path, task: str, step: int | None = None) 
                                 f"does not exist (a run saves every ckpt_every={run.ckpt_every} rounds and at its end)")
     store = Checkpoints(run_dir)
     steps = store.steps()
-    step = store.last_good() if step is None else step
-    if step is None or step not in steps:
-        raise MissingFileError(f"agent {str(run_dir)!r} ({task}) has no checkpoint that verifies at agent step "
-                               f"{step}; it has {steps}")
+    if step is None and steps:
+        step = store.last_good()
+        if step is None:
+            raise CheckpointError(f"agent {str(run_dir)!r} ({task}): none of its checkpoints {steps} verifies "
+                                  f"(step {steps[-1]}: {store.problem(steps[-1])})")
+    if step not in steps:
+        raise MissingFileError(f"agent {str(run_dir)!r} ({task}) has no checkpoint at agent step {step}; it has {steps}")
     why = store.problem(step)
     if why is not None:
         raise CheckpointError(f"agent {str(run_dir)!r} ({task}) checkpoint {step} cannot be used: {why}")
