@@ -34,7 +34,7 @@ from ports.adaptation import autocast_for, denoising_loss  # noqa: E402
 
 
 def train_step_fn(model, scheduler, x0, emb, precision, device):
-    """One optimizer step over ``model``'s trainable parameters, as ``ports.adaptation.train_loop`` does it."""
+    """One optimizer step over ``model``'s trainable parameters, as ``ports.adaptation.train_modules`` does it."""
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.AdamW(params, lr=1e-4, weight_decay=1e-2)
     scaler = torch.amp.GradScaler(device.type, enabled=precision == "float16")
