@@ -157,3 +157,13 @@ def test_out_of_memory_is_one_line_naming_what_to_lower(capsys, monkeypatch):
     rc, _, err = run(capsys, "huge")
     assert rc == 2 and err.count("\n") == 1 and err.startswith("a2a huge: out of memory (")
     assert "batch_size" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("verb", [verb for verb, v in cli.VERBS.items() if v.out])
+def test_the_early_lock_takes_the_folder_the_verb_writes(verb):
+    """The folder the CLI locks before importing the verb is the one the verb's config names."""
+    from a2a_jax.config import load_cli_config
+
+    v = cli.VERBS[verb]
+    for argv in ([], [f"{v.out}=elsewhere/run"], ["config=indomain_tiny"] if verb == "train-indomain" else []):
+        assert cli.out_folder(verb, argv) == getattr(load_cli_config(cli._load(v.config), v.default, argv), v.out)
