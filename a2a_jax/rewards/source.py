@@ -131,8 +131,9 @@ def reward_source_from_config(cfg: RewardConfig, task: str, mesh: Mesh | None = 
         if not cfg.indomain_dir:
             raise ConfigError(f"composition mode {comp.mode!r} needs reward.indomain_dir (an a2a train-indomain run)")
         run = load_run(cfg.indomain_dir, INDOMAIN_RUN)
-        icfg = run.config  # official: the online weights
-        small = indomain_score_model(run.model, run.state.params, schedule_from_config(icfg.schedule))
+        icfg = run.config
+        small = indomain_score_model(run.model, run.state.params,  # official: the online weights
+                                     schedule_from_config(icfg.schedule))
         small_text = indomain_text_embedding(cfg.indomain_text or icfg.data.path, prompts.in_domain)
     mesh = mesh if mesh is not None else device_mesh(1)
     # the official reward code calls the UNet alone (no SparseCtrl frame): the stack without its controlnet
