@@ -132,6 +132,27 @@ def test_idm_loss_falls_and_resume_equals_uninterrupted_run(tmp_path):
         train_idm(cfg, data)
 
 
+def test_idm_resume_skips_a_corrupt_checkpoint_and_refuses_when_none_verifies(tmp_path, capsys):
+    from test_runs import damage_checkpoint
+
+    from a2a_jax.runs import CheckpointError
+
+    data = _square_transitions(n_eps=2)
+    cfg = IDMTrainConfig(model=TINY_IDM, epochs=4, batch_size=8, ckpt_every=2, keep_checkpoints=2, log_every=1000,
+                         out_dir=str(tmp_path / "run"))
+    full = train_idm(dataclasses.replace(cfg, out_dir=str(tmp_path / "full"), epochs=6), data)
+    train_idm(cfg, data)  # 4 epochs of 3 steps: checkpoints 10 and 12 kept
+    damage_checkpoint(tmp_path / "run" / "checkpoints" / "12", "flip")
+    resumed = train_idm(dataclasses.replace(cfg, epochs=6, resume=True), data)
+    assert resumed.start_step == 10 and "checkpoint step 12 in" in capsys.readouterr().out
+    for a, b in zip(jax.tree.leaves(full.state.params), jax.tree.leaves(resumed.state.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    for step in (16, 18):
+        damage_checkpoint(tmp_path / "run" / "checkpoints" / str(step), "truncate")
+    with pytest.raises(CheckpointError, match=r"no checkpoint in .* verifies \(step 18: default/_METADATA .*; step 16"):
+        train_idm(dataclasses.replace(cfg, epochs=8, resume=True), data)
+
+
 def test_idm_pairs_with_gaps_target_the_mean_action_and_stay_inside_the_episode():
     from a2a_jax.planning.train_idm import pair_gaps
 
@@ -383,17 +404,15 @@ def test_oracle_planner_with_trained_idm_solves_drawer_open(tmp_path_factory):
     assert (root / "eval" / "gifs" / "oracle" / "drawer-open.gif").stat().st_size > 0
     untrained = dataclasses.replace(cfg, epochs=0, out_dir=str(root / "idm0"))
     (root / "idm0").mkdir()
-    import orbax.checkpoint as ocp
     import yaml
 
     from a2a_jax.config import to_dict
     from a2a_jax.planning.train_idm import initial_state
-    from a2a_jax.runs import checkpoint_manager
+    from a2a_jax.runs import Checkpoints
 
     (root / "idm0" / "config.yaml").write_text(yaml.safe_dump(to_dict(untrained), sort_keys=False))
-    mgr = checkpoint_manager(root / "idm0")
-    mgr.save(0, args=ocp.args.StandardSave(initial_state(untrained, InverseDynamics(untrained.model), (64, 64))))
-    mgr.wait_until_finished()
-    mgr.close()
+    store = Checkpoints(root / "idm0")
+    store.save(0, initial_state(untrained, InverseDynamics(untrained.model), (64, 64)))
+    store.close()
     none = evaluate(dataclasses.replace(ev, idm=str(root / "idm0"), out_dir=str(root / "eval0")), log=lambda s: None)
     assert none["cells"]["oracle"]["drawer-open"]["successes"] == 0
