@@ -340,6 +340,9 @@ def _train(cfg: IndomainTrainConfig, dataset: LatentClips, run_dir: pathlib.Path
     state = init_state(init_key(cfg.seed), model=model, optim=cfg.optim, text_len=dataset.text.shape[1])
     mesh = device_mesh(cfg.devices)
     check_divisible(cfg.batch_size, mesh, "batch_size")
+    if (cfg.batch_size // mesh.devices.size) % cfg.microbatches:
+        raise ConfigError(f"microbatches={cfg.microbatches} does not split the batch of {cfg.batch_size // mesh.devices.size} "
+                          "per device; use a divisor of it")
     split = batch_sharding(mesh) if mesh.devices.size > 1 else None
     # Commit every input of train_step (replicated over the mesh; one device when devices=1):
     # restored arrays are committed, and a committed/uncommitted mix would recompile.
@@ -356,7 +359,8 @@ def _train(cfg: IndomainTrainConfig, dataset: LatentClips, run_dir: pathlib.Path
 
     def step_fn(state: TrainState, step: int):
         return train_step(state, latents, text, schedule, seed, model=model, optim=cfg.optim, batch_size=cfg.batch_size,
-                          text_drop_prob=cfg.text_drop_prob, min_snr_gamma=cfg.min_snr_gamma, batch_sharding=split)
+                          text_drop_prob=cfg.text_drop_prob, min_snr_gamma=cfg.min_snr_gamma, batch_sharding=split,
+                          microbatches=cfg.microbatches)
 
     def report(step: int, state: TrainState) -> None:
         if cfg.sample_every > 0 and (step % cfg.sample_every == 0 or step == cfg.steps):
