@@ -33,7 +33,8 @@ def _indomain_overrides(root: pathlib.Path, size: str) -> tuple[str, list[str]]:
     run = [f"out_dir={root / 'runs/indomain'}", "steps=1", "sample_every=0", "log_every=1"]
     if size == "tiny":
         return "indomain_tiny", [*run, "model.frames=8", "model.latent_size=8"]
-    return "indomain", [*run, "precision=bfloat16", "batch_size=1", "data.synthetic_clips=2"]
+    return "indomain", [*run, "precision=bfloat16", "batch_size=1", "microbatches=1",
+                        "data.synthetic_clips=2"]
 
 
 def build_public_layout(root: str | pathlib.Path, *, size: str = "tiny") -> pathlib.Path:

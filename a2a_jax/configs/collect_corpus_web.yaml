@@ -9,18 +9,12 @@ base: collect_corpus
 out: outputs/corpus_web
 policies:
   - {name: expert, p_expert: 1.0, episodes: 20}
-batch_size: 5              # 4 independent shards per task
 render:
-  height: 64
-  width: 64
   camera: ""               # views choose each episode's camera
   camera_pos: null
-  fast: true
   web_look: false          # views choose each episode's look
 views:
   looks: [web, web_cool, swap_rb, hue_60, hue_300_dim, hue_150_noise, swap_gb_noise]
   cameras: [topview, corner, corner3, behindGripper, gripperPOV]
   random_poses: 0.7
-  cone_deg: 25.0
-  min_distance: 0.2
   noise_scales: [0.0, 0.1, 0.3]

@@ -1,5 +1,6 @@
 # Tiny in-domain model for tests and CPU smoke runs (0.25M parameters, 16x16x4 latents, 3 frames).
 base: indomain
+microbatches: 1             # the whole batch at once (the paper size's 4 parts are for a GPU's memory)
 model:
   frames: 3
   latent_size: 16

@@ -56,9 +56,9 @@ class PriorDomainConfig:
     seed: int = 1  # held-out episodes: another collection seed than the corpus'
     episodes: int = setting(3, min=1)  # expert episodes per task and dataset
     clips: int = setting(8, min=1)  # real clips per task and dataset
-    noise_level: int = setting(700, min=1, max=999)
+    noise_level: int = setting(700, min=1, max=999)  # the real clips are noised to this level, then denoised
     num_steps: int = setting(10, min=1)  # DDIM steps of the continued denoising
-    guidance: float = 2.5
+    guidance: float = 2.5  # classifier-free guidance weight of the denoising
     heldout_view: ViewsConfig = HELDOUT_VIEW  # the camera pose (and look) the corpus was not rendered from
 
 
