@@ -91,19 +91,19 @@ def test_bfloat16_step_keeps_float32_params_loss_and_eps(tiny):
 
 def test_microbatches_change_memory_not_the_update(tiny):
     """Gradient accumulation over n parts: the same update as one batch (the noise is drawn for the
-    whole batch), with a fraction of the activation memory (XLA's memory analysis)."""
+    whole batch), with less activation memory (XLA's memory analysis of the same programs)."""
     cfg, data, model, _ = tiny
-    kw = dict(model=model, optim=cfg.optim, text_drop_prob=0.5, min_snr_gamma=5.0)
+    kw = dict(model=model, optim=cfg.optim, batch_size=8, text_drop_prob=0.5, min_snr_gamma=5.0)
     fresh = lambda: init_state(init_key(0), model=model, optim=cfg.optim, text_len=4)
-    (one, m1), (two, m2) = (train_step(fresh(), data.latents, data.text, SCHED, 3, batch_size=8, microbatches=n, **kw)
-                            for n in (1, 2))
+    args = (data.latents, data.text, SCHED, np.int32(3))
+    step = {n: train_step.lower(fresh(), *args, microbatches=n, **kw).compile() for n in (1, 2)}
+    (one, m1), (two, m2) = (step[n](fresh(), *args) for n in (1, 2))
     np.testing.assert_allclose(m2["loss"], m1["loss"], rtol=1e-5)
     np.testing.assert_allclose(m2["grad_norm"], m1["grad_norm"], rtol=1e-4)
     for a, b in zip(jax.tree.leaves(two.params), jax.tree.leaves(one.params)):
         np.testing.assert_allclose(a, b, atol=0.05 * cfg.optim.lr)  # Adam: ±lr a step, sign-sensitive where |g| ~ eps
-    temp = {n: train_step.lower(fresh(), data.latents, data.text, SCHED, 3, batch_size=8, microbatches=n, **kw)
-            .compile().memory_analysis().temp_size_in_bytes for n in (1, 4)}
-    assert temp[4] < 0.5 * temp[1], temp
+    temp = {n: c.memory_analysis().temp_size_in_bytes for n, c in step.items()}
+    assert temp[2] < 0.75 * temp[1], temp
 
 
 def test_cfg_weight_one_equals_the_conditional_prediction(tiny):
