@@ -70,13 +70,13 @@ def table_units(table: str, cfg) -> tuple[int, str]:
     return n, f"{n} settings (one mode, one task)"
 
 
-def run_table(table: str, size: str, units: int, out: pathlib.Path) -> float:
-    """Wall seconds of ``a2a <verb> config=paper/<table>`` at ``units`` units; raises on failure."""
+def run_table(table: str, cfg, size: str, units: int, out: pathlib.Path) -> float:
+    """Wall seconds of ``a2a <verb> config=paper/<table>`` (loaded as ``cfg``) at ``units`` units;
+    raises on failure."""
     from a2a_jax import cli
     from ports.public_layout import VERBS, table_overrides
 
     family = table.split("_")[0]
-    cfg = table_config(table)
     task = [f"tasks=[{cfg.tasks[0]}]"] if hasattr(cfg, "tasks") else []
     where = f"out={out / 'grid.md'}" if family == "discrimination" else f"out_dir={out}"
     t0 = time.perf_counter()
@@ -114,14 +114,15 @@ def main() -> None:
     os.chdir(root)
     rows = []
     for table in args.tables.split(","):
+        cfg = table_config(table)
         try:
-            cold, t1, t2 = (run_table(table, args.size, k, root / "out" / f"{table}_{i}_{k}")
+            cold, t1, t2 = (run_table(table, cfg, args.size, k, root / "out" / f"{table}_{i}_{k}")
                             for i, k in enumerate((k1, k1, k2)))
         except Exception as e:  # a table that fails is a row, not the end of the benchmark
             rows.append([table, "-", "-", "-", "-", f"failed: {str(e).splitlines()[0][:80]}", "-"])
             continue
         per_unit = max(t2 - t1, 0.0) / (k2 - k1)
-        units, how = table_units(table, table_config(table))
+        units, how = table_units(table, cfg)
         rows.append([table, f"{cold:.1f}", f"{t1:.1f}", f"{t2:.1f}", f"{per_unit:.2f}", how,
                      f"{units * per_unit / 3600:.1f}"])
     names = torch.cuda.get_device_name() if torch.cuda.is_available() else f"CPU ({os.cpu_count()} cores)"

@@ -103,7 +103,7 @@ LCM_LORA_RANK = {"tiny": 4, "paper": 64}
 
 
 @dataclasses.dataclass
-class _TinyParts:
+class _ModelParts:
     unet: object
     adapter: object
     vae: object
@@ -113,7 +113,7 @@ class _TinyParts:
     unet_kw: dict
 
 
-def _tiny_parts(seed: int, channels: tuple[int, int], adapter: dict | None, vae_factor: int, size: str = "tiny") -> _TinyParts:
+def _model_parts(seed: int, channels: tuple[int, int], adapter: dict | None, vae_factor: int, size: str = "tiny") -> _ModelParts:
     """UNet2D (block channels ``channels``), MotionAdapter, VAE (downsampling ``vae_factor``), a 2-layer
     CLIP text model of width 32 with the real tokenizer, and SD 1.5's own DDIM scheduler config.
     ``size="paper"``: SD 1.5's UNet, VAE (factor 8) and CLIP ViT-L/14 text encoder at their
@@ -128,7 +128,7 @@ def _tiny_parts(seed: int, channels: tuple[int, int], adapter: dict | None, vae_
     if size == "paper":
         unet_kw = {k: SD15_UNET[k] for k in ("block_out_channels", "layers_per_block", "cross_attention_dim",
                                             "attention_head_dim", "norm_num_groups")}
-        return _TinyParts(UNet2DConditionModel(**SD15_UNET), MotionAdapter(**(adapter or ADAPTER_V153)),
+        return _ModelParts(UNet2DConditionModel(**SD15_UNET), MotionAdapter(**(adapter or ADAPTER_V153)),
                           AutoencoderKL(**SD15_VAE), CLIPTextModel(CLIPTextConfig(**CLIP_L14_TEXT)), scheduler,
                           clip_bpe_tokenizer(), unet_kw)
     width = 32
@@ -146,7 +146,7 @@ def _tiny_parts(seed: int, channels: tuple[int, int], adapter: dict | None, vae_
                         sample_size=16)
     text = CLIPTextModel(CLIPTextConfig(hidden_size=width, intermediate_size=64, num_hidden_layers=2,
                                         num_attention_heads=4, vocab_size=49408, max_position_embeddings=77))
-    return _TinyParts(unet, motion, vae, text, scheduler, clip_bpe_tokenizer(), unet_kw)
+    return _ModelParts(unet, motion, vae, text, scheduler, clip_bpe_tokenizer(), unet_kw)
 
 
 def _half(*modules) -> None:
@@ -156,7 +156,7 @@ def _half(*modules) -> None:
         m.to("cpu", torch.float16)
 
 
-def _save_sd(parts: _TinyParts, folder: pathlib.Path) -> str:
+def _save_sd(parts: _ModelParts, folder: pathlib.Path) -> str:
     from diffusers import StableDiffusionPipeline
 
     StableDiffusionPipeline(vae=parts.vae, text_encoder=parts.text, tokenizer=parts.tokenizer, unet=parts.unet,
@@ -165,7 +165,7 @@ def _save_sd(parts: _TinyParts, folder: pathlib.Path) -> str:
     return str(folder)
 
 
-def _save_sparsectrl(parts: _TinyParts, folder: pathlib.Path, generator: torch.Generator) -> str:
+def _save_sparsectrl(parts: _ModelParts, folder: pathlib.Path, generator: torch.Generator) -> str:
     """SparseCtrl RGB (VAE latents + mask in, the simplified condition embedding) over ``parts``' UNet widths."""
     from diffusers import SparseControlNetModel
 
@@ -231,7 +231,7 @@ def build_tiny_animatediff(
 
     root = pathlib.Path(folder)
     gen = torch.Generator().manual_seed(seed)
-    parts = _tiny_parts(seed, channels, adapter, vae_factor)
+    parts = _model_parts(seed, channels, adapter, vae_factor)
     paths = dict.fromkeys(PATH_FIELDS, "")
     if assembled:
         paths["base"] = str(root / "pipeline")
@@ -284,7 +284,7 @@ def build_paper_checkpoints(root: str | os.PathLike, *, seed: int = 0, vae_facto
     root = pathlib.Path(root)
     gen = torch.Generator().manual_seed(seed)
     lora_std = 0.01 if paper else 0.1
-    sd = _tiny_parts(seed, (32, 64), ADAPTER_V153 if paper else None, vae_factor, size)
+    sd = _model_parts(seed, (32, 64), ADAPTER_V153 if paper else None, vae_factor, size)
     if paper:
         _half(sd.unet, sd.adapter, sd.vae, sd.text)
     _save_sd(sd, root / "stable-diffusion-v1-5")
@@ -298,7 +298,7 @@ def build_paper_checkpoints(root: str | os.PathLike, *, seed: int = 0, vae_facto
     save_file(motion_lora, root / "animatediff-motion-lora-v1-5-3" / "diffusion_pytorch_model.safetensors")
     del sd
 
-    lcm = _tiny_parts(seed + 1, (32, 64), ADAPTER_V152 if paper else None, vae_factor, size)  # epiCRealism: another SD 1.5 finetune
+    lcm = _model_parts(seed + 1, (32, 64), ADAPTER_V152 if paper else None, vae_factor, size)  # epiCRealism: another SD 1.5 finetune
     if paper:
         _half(lcm.unet, lcm.adapter, lcm.vae, lcm.text)
     _save_sd(lcm, root / "epiCRealism")
