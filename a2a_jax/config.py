@@ -1,4 +1,4 @@
-"""Configs: one frozen dataclass per component, loaded from ``a2a_jax/configs/*.yaml`` with
+"""Configs: one frozen dataclass per component, loaded from ``configs/*.yaml`` with
 ``key=value`` command-line overrides (dotted keys reach nested dataclasses).
 
     cfg = load_config(DemoConfig, "demo", ["task=door-open", "render.height=128"])
@@ -6,7 +6,7 @@
 * A YAML file may start from another: ``base: indomain`` (a config name or a path) merges this
   file's keys over that file's; files list only what differs from their base / the dataclass.
 * A nested section whose dataclass has a ``from_name`` classmethod may be given as one string
-  (``reward.large=animatelcm``: :meth:`a2a_jax.stacks.AnimateDiffConfig.from_name`) or as a
+  (``reward.large=animatelcm``: :meth:`a2a_jax.pretrained.AnimateDiffConfig.from_name`) or as a
   mapping of its fields over the default its parent declares, or over the value a base file or
   the config file named (``reward.large.latent_size=8`` over ``reward.large: animatelcm``).
 * Values are checked when the config loads: types (numbers as a user writes them, ``1e-4``,
@@ -36,8 +36,8 @@ import yaml
 
 from a2a_jax.errors import UserError
 
-# shipped inside the package (wheel and editable installs alike)
-CONFIG_DIR = pathlib.Path(str(importlib.resources.files("a2a_jax") / "configs"))
+# the repository's configs/, installed as the package a2a_jax.configs (wheel and editable installs alike)
+CONFIG_DIR = pathlib.Path(str(importlib.resources.files("a2a_jax.configs")))
 
 T = TypeVar("T")
 

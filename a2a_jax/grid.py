@@ -143,6 +143,9 @@ class _Worker:
         if cores:  # before JAX starts its CPU backend in this process
             os.sched_setaffinity(0, cores)
         os.environ.update(env)
+        from a2a_jax.runtime import setup
+
+        setup()  # as the driver's process: XLA flags, compile cache, MUJOCO_GL
 
     def where(self) -> dict:
         import ray

@@ -4,14 +4,13 @@ One mesh axis, ``"batch"``: environments, clips of a training batch, or candidat
 are split over it, parameters are replicated, and ``jax.jit`` partitions the program (GSPMD):
 a gradient's mean over a sharded batch becomes an all-reduce without code of ours. The same
 code runs on one device (a mesh of one), on CPU with fake devices
-(``XLA_FLAGS=--xla_force_host_platform_device_count=4``) and on N GPUs. Several hosts:
-call :func:`initialize_distributed` first; ``jax.devices()`` then spans every host.
+(``XLA_FLAGS=--xla_force_host_platform_device_count=4``) and on N GPUs. Work over
+several hosts is a grid of cells on Ray (:mod:`a2a_jax.grid`), each cell on one host's devices.
 """
 
 from __future__ import annotations
 
 import functools
-import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Callable, Sequence
 
@@ -20,16 +19,6 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 BATCH_AXIS = "batch"
-
-
-def initialize_distributed() -> bool:
-    """``jax.distributed.initialize()`` when a multi-host launch is configured (JAX's own
-    variables ``JAX_COORDINATOR_ADDRESS``, ``JAX_NUM_PROCESSES``, ``JAX_PROCESS_ID``, or a
-    cluster JAX detects, e.g. SLURM); returns whether it did. Call before any other JAX work."""
-    if not (os.environ.get("JAX_COORDINATOR_ADDRESS") or os.environ.get("SLURM_JOB_ID")):
-        return False
-    jax.distributed.initialize()
-    return True
 
 
 def device_mesh(devices: int = 0) -> Mesh:

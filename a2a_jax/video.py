@@ -1,4 +1,4 @@
-"""Writing videos: uint8 frames to GIF or MP4 (imageio)."""
+"""Videos: uint8 frames written to GIF or MP4 (imageio), and their pixel error against real frames."""
 
 from __future__ import annotations
 
@@ -25,3 +25,9 @@ def write_video(path: str | pathlib.Path, frames: np.ndarray, fps: int) -> None:
         import imageio
 
         imageio.mimsave(out, list(frames), fps=fps)
+
+
+def pixel_mse(video: np.ndarray, real: np.ndarray) -> float:
+    """Mean squared error (0-1 scale) of uint8 frames 1.. of ``video`` against ``real`` (B, 1 + P, H, W, 3)."""
+    err = (video[:, 1:].astype(np.float32) - real[:, 1:].astype(np.float32)) / 255.0
+    return float(np.mean(err ** 2))

@@ -1,5 +1,5 @@
 """``a2a weights``: for every paper table, which public checkpoints it needs under
-``checkpoints/<public repository name>`` (:mod:`a2a_jax.stacks`), and which of their folders and
+``checkpoints/<public repository name>`` (:mod:`a2a_jax.pretrained`), and which of their folders and
 files are present or missing. Reads the disk only; nothing is downloaded.
 
     a2a weights                      # every table
@@ -10,10 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
-from typing import Callable, Sequence
 
-from a2a_jax.config import ConfigError, load_cli_config
-from a2a_jax.stacks import CHECKPOINT_ROOT
+from a2a_jax.config import ConfigError
+from a2a_jax.pretrained import CHECKPOINT_ROOT
 
 Required = list[tuple[str, ...]]  # each entry: alternative relative paths, one of which must hold a weights file
 
@@ -140,10 +139,3 @@ def report(cfg: WeightsConfig) -> tuple[str, bool]:
         complete &= not needs
         lines.append(f"table {t}: " + ("ready" if not needs else "missing " + ", ".join(needs)))
     return "\n".join(lines), complete
-
-
-def cli_weights(overrides: Sequence[str], log: Callable[[str], None] = print) -> int:
-    """``a2a weights [root=DIR] [table=NAME]``: exit 0 when every listed table's checkpoints are present, 1 otherwise."""
-    text, complete = report(load_cli_config(WeightsConfig, "weights", overrides))
-    log(text)
-    return 0 if complete else 1

@@ -29,7 +29,8 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 import torch  # noqa: E402
 from bench_animatediff import SD15_UNET, TINY_UNET, build_unet, sync, timed  # noqa: E402
 
-from a2a_jax.report import markdown_table  # noqa: E402
+import a2a_jax  # noqa: E402
+from a2a_jax.tables import markdown_table  # noqa: E402
 from ports.adaptation import autocast_for, denoising_loss  # noqa: E402
 
 
@@ -88,6 +89,7 @@ def cell(model, kind, text_dim, device, scheduler, precision, batch, latent, che
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     from diffusers import DDIMScheduler
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])

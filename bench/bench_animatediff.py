@@ -33,6 +33,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+import a2a_jax  # noqa: E402
 from a2a_jax import share_accelerator_with_torch  # noqa: E402
 
 share_accelerator_with_torch()  # before JAX starts: torch shares the GPU
@@ -46,7 +47,7 @@ from a2a_jax.composition import CompositionConfig, composed_eps_fn, indomain_sco
 from a2a_jax.config import load_config  # noqa: E402
 from a2a_jax.diffusion import ddim_loop, ddim_timesteps, make_schedule  # noqa: E402
 from a2a_jax.models import IndomainUNet, init_params, param_count  # noqa: E402
-from a2a_jax.report import markdown_table  # noqa: E402
+from a2a_jax.tables import markdown_table  # noqa: E402
 from a2a_jax.train.indomain import IndomainTrainConfig  # noqa: E402
 from ports.animatediff import DTYPES, AnimateDiff, AnimateDiffConfig, animatediff_score_model, unet_pair  # noqa: E402
 from ports.dlpack import jax_to_torch, torch_to_jax  # noqa: E402
@@ -173,6 +174,7 @@ def make_indomain(tiny: bool, latent: int, frames: int):
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--tiny", action="store_true", help="tiny UNets, CPU-sized (default: full size)")
     p.add_argument("--latents", default=None, help="latent sides, e.g. 64,32 (default 64,32; tiny 16)")

@@ -19,11 +19,11 @@ import time
 
 import jax
 
-import a2a_jax  # noqa: F401  (XLA flags, MUJOCO_GL, compile cache)
+import a2a_jax
 from a2a_jax.config import load_config
 from a2a_jax.data.collect import CollectConfig, collect, metaworld_policy, run_episodes
 from a2a_jax.envs.metaworld.env import MetaWorldConfig, make_env
-from a2a_jax.report import markdown_table
+from a2a_jax.tables import markdown_table
 
 
 def warm_up(cfg: CollectConfig, task: str) -> float:
@@ -37,6 +37,7 @@ def warm_up(cfg: CollectConfig, task: str) -> float:
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     parser = argparse.ArgumentParser()
     parser.add_argument("--paper", action="store_true", help="the paper's 25 x 7 expert set (configs/collect.yaml)")
     parser.add_argument("overrides", nargs="*", help="collect config overrides, key=value")

@@ -9,7 +9,7 @@ two FVD tables (6 methods x 2 sets x 1,000 videos, free-form and continued).
 
 I3D: uint8 videos at the source resolution go through the jitted preprocessing (resize of the
 shorter side to 224, centre crop, [-1, 1]) and the network, batch by batch
-(``a2a_jax.eval.i3d.extract_features``). Generation: ``VideoGenerator`` as ``a2a fvd`` runs it:
+(``a2a_jax.models.i3d.extract_features``). Generation: ``VideoGenerator`` as ``a2a fvd`` runs it:
 SD-VAE encode of the real clip (first frame for free-form), ``--ddim`` (25) composed DDIM steps or
 ``--cd-steps`` (10) continued-denoising steps, VAE decode of the 8 generated frames. Methods
 timed: ``indomain`` (JAX, whole sampler jitted) and ``ipa`` (AnimateDiff in torch on cond + uncond,
@@ -26,6 +26,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+import a2a_jax  # noqa: E402
 from a2a_jax import share_accelerator_with_torch  # noqa: E402
 
 share_accelerator_with_torch()  # before JAX starts: torch shares the GPU
@@ -39,10 +40,10 @@ from timing import seconds_per_call  # noqa: E402
 from a2a_jax.composition import CompositionConfig  # noqa: E402
 from a2a_jax.diffusion.sampling import SamplerConfig  # noqa: E402
 from a2a_jax.eval.generate import ContinuedConfig, VideoGenerator  # noqa: E402
-from a2a_jax.eval.i3d import I3D, I3DConfig, feature_fn, init_i3d_params  # noqa: E402
+from a2a_jax.models.i3d import I3D, I3DConfig, feature_fn, init_i3d_params  # noqa: E402
 from a2a_jax.planning.codec import animatediff_codec  # noqa: E402
 from a2a_jax.planning.planner import PlanModel  # noqa: E402
-from a2a_jax.report import markdown_table  # noqa: E402
+from a2a_jax.tables import markdown_table  # noqa: E402
 from bench.bench_animatediff import SD15_UNET, TINY_UNET, make_indomain  # noqa: E402
 from bench.bench_planning import build_animatediff  # noqa: E402
 from ports.animatediff import DTYPES, animatediff_score_model  # noqa: E402
@@ -92,6 +93,7 @@ def bench_generation(ad, small, text_dim, px, frames, batches, ddim, cd_steps, r
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--tiny", action="store_true", help="tiny models, CPU-sized (default: full size)")
     p.add_argument("--i3d-batches", default=None, help="I3D batch sizes (default 16,64; tiny 4)")

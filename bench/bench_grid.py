@@ -23,8 +23,9 @@ os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
 
 import numpy as np  # noqa: E402
 
+import a2a_jax  # noqa: E402
 from a2a_jax.grid import Cell, GridConfig, run_grid  # noqa: E402
-from a2a_jax.report import markdown_table  # noqa: E402
+from a2a_jax.tables import markdown_table  # noqa: E402
 
 
 def busy(seconds: float, log) -> float:
@@ -56,6 +57,7 @@ def device() -> str:
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     ap = argparse.ArgumentParser()
     ap.add_argument("--cells", type=int, default=16)
     ap.add_argument("--cell-s", type=float, default=2.0, help="seconds of work per fake cell")
@@ -113,7 +115,7 @@ def eval_plan_rows() -> list[list[str]]:
     sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tests"))
     from test_grid import tiny_eval_plan
 
-    from a2a_jax.eval.plan import evaluate
+    from a2a_jax.eval.plan_success import evaluate
 
     out = []
     with tempfile.TemporaryDirectory() as root:

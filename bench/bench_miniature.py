@@ -1,5 +1,5 @@
 """Benchmark of the miniature (``a2a quickstart``): plans/s of every method at the CPU size
-(``a2a_jax/configs/quickstart.yaml``) and the GPU size (``a2a_jax/configs/miniature_gpu.yaml``),
+(``configs/quickstart.yaml``) and the GPU size (``configs/miniature_gpu.yaml``),
 then the stand-in prior's training steps/s and the corpus collection rate
 (``bench/bench_prior.py``'s measurements).
 
@@ -29,13 +29,13 @@ import numpy as np  # noqa: E402
 from bench_prior import corpus_rate, train_rate  # noqa: E402  (bench/ is on sys.path: this script's folder)
 from timing import seconds_per_call  # noqa: E402
 
-import a2a_jax  # noqa: E402,F401
+import a2a_jax
 from a2a_jax.config import load_config  # noqa: E402
 from a2a_jax.eval.miniature import METHODS, MiniatureConfig, plan_config, plan_methods, untrained_run  # noqa: E402
-from a2a_jax.eval.plan import build_planner, load_method  # noqa: E402
-from a2a_jax.prior import PriorConfig, init_prior, save_prior  # noqa: E402
-from a2a_jax.report import markdown_table  # noqa: E402
+from a2a_jax.eval.plan_success import build_planner, load_method  # noqa: E402
+from a2a_jax.tables import markdown_table  # noqa: E402
 from a2a_jax.train.indomain import IndomainTrainConfig  # noqa: E402
+from a2a_jax.train.prior import PriorConfig, init_prior, save_prior  # noqa: E402
 
 
 def plans_per_s(cfg: MiniatureConfig, root: str, repeats: int) -> list[list[str]]:
@@ -62,6 +62,7 @@ def plans_per_s(cfg: MiniatureConfig, root: str, repeats: int) -> list[list[str]
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", nargs="+", default=["quickstart", "miniature_gpu"])
     ap.add_argument("--repeats", type=int, default=5)

@@ -26,6 +26,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+import a2a_jax  # noqa: E402
 from a2a_jax import share_accelerator_with_torch  # noqa: E402
 
 share_accelerator_with_torch()  # before JAX starts: torch shares the GPU
@@ -40,7 +41,7 @@ from a2a_jax.diffusion import make_schedule  # noqa: E402
 from a2a_jax.diffusion.sampling import SamplerConfig  # noqa: E402
 from a2a_jax.planning.codec import animatediff_codec  # noqa: E402
 from a2a_jax.planning.planner import PlanModel, VideoPlanner  # noqa: E402
-from a2a_jax.report import markdown_table  # noqa: E402
+from a2a_jax.tables import markdown_table  # noqa: E402
 from bench.bench_animatediff import SD15_UNET, TINY_UNET, build_unet, make_indomain  # noqa: E402
 from ports.animatediff import DTYPES, AnimateDiff, AnimateDiffConfig, animatediff_score_model  # noqa: E402
 
@@ -84,6 +85,7 @@ def time_plans(planner: VideoPlanner, n_envs: int, px: int, repeats: int, sync) 
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--tiny", action="store_true", help="tiny models, CPU-sized (default: AnimateDiff size)")
     p.add_argument("--batch", type=int, default=None, help="envs planned together (default 15 = 5 seeds x 3; tiny 4)")

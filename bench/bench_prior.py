@@ -1,6 +1,6 @@
 """The stand-in prior's costs on this machine: corpus collection rate (``a2a collect
 config=collect_corpus``: metaworld's CPU envs and scripted policies, host rendering, compressed
-shards) and prior training steps/s (the shipped :class:`a2a_jax.prior.PriorConfig` model, one
+shards) and prior training steps/s (the shipped :class:`a2a_jax.train.prior.PriorConfig` model, one
 jitted ``train_step`` after its compile), and the prior's forward calls/s (one ε pair, as a
 planner asks). Prints a table naming the device.
 
@@ -20,14 +20,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-import a2a_jax  # noqa: F401  (XLA flags, MUJOCO_GL, compile cache)
+import a2a_jax
 from a2a_jax.config import load_config
 from a2a_jax.data.collect import CollectConfig, collect
 from a2a_jax.diffusion.schedule import schedule_from_config
 from a2a_jax.models.indomain_unet import IndomainUNet, param_count
-from a2a_jax.prior import PriorConfig, PriorTrainConfig, init_prior, prior_text
-from a2a_jax.report import markdown_table
+from a2a_jax.tables import markdown_table
 from a2a_jax.train.indomain import init_key, init_state, train_step
+from a2a_jax.train.prior import PriorConfig, PriorTrainConfig, init_prior, prior_text
 
 
 def corpus_rate(n_tasks: int) -> tuple[int, int, float]:
@@ -79,6 +79,7 @@ def forward_rate(cfg: PriorConfig, batch: int, calls: int) -> float:
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     parser = argparse.ArgumentParser()
     parser.add_argument("--tasks", type=int, default=3, help="corpus tasks to collect (5 episodes each)")
     parser.add_argument("--batches", type=int, nargs="+", default=[16, 64], help="training batch sizes")

@@ -36,6 +36,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+import a2a_jax  # noqa: E402
 from a2a_jax import share_accelerator_with_torch  # noqa: E402
 
 share_accelerator_with_torch()  # before JAX starts: torch shares the GPU
@@ -54,10 +55,10 @@ from a2a_jax.envs.metaworld.rollout import expert_policy, rollout  # noqa: E402
 from a2a_jax.parallel import device_mesh, local_devices, replicate, shard_batch  # noqa: E402
 from a2a_jax.planning.codec import animatediff_codec, sharded_codec, standin_codec  # noqa: E402
 from a2a_jax.planning.planner import PlanModel, VideoPlanner, sharded_plan_model  # noqa: E402
-from a2a_jax.report import markdown_table  # noqa: E402
 from a2a_jax.rewards.tadpole import TadpoleConfig, composed_reward_model, episode_rewards  # noqa: E402
 from a2a_jax.rl import tdmpc  # noqa: E402
 from a2a_jax.rl.supervise import SuperviseConfig  # noqa: E402
+from a2a_jax.tables import markdown_table  # noqa: E402
 from a2a_jax.train.indomain import IndomainTrainConfig, train  # noqa: E402
 from bench.bench_animatediff import make_indomain  # noqa: E402
 from bench.bench_tdmpc import random_replay  # noqa: E402
@@ -225,6 +226,7 @@ def tdmpc_update_rate(cfg: tdmpc.TDMPCConfig, devices: int, batch: int, updates:
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--devices", default=None, help="device counts (default 1, 2, ... up to all)")
     p.add_argument("--work", default=",".join(WORK), help=f"comma list from {WORK}")

@@ -35,6 +35,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+import a2a_jax  # noqa: E402
 from a2a_jax import share_accelerator_with_torch  # noqa: E402
 
 share_accelerator_with_torch()  # before JAX starts: torch shares the GPU
@@ -44,9 +45,9 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from a2a_jax.config import load_config  # noqa: E402
-from a2a_jax.report import markdown_table  # noqa: E402
 from a2a_jax.rl import tdmpc  # noqa: E402
 from a2a_jax.rl.supervise import SuperviseConfig, train_run  # noqa: E402
+from a2a_jax.tables import markdown_table  # noqa: E402
 
 PAPER_STEPS = 700_000
 TORCH_EAGER_STEPS_PER_S = 1e6 / 86400  # TD-MPC2 ~1M steps/day before compile
@@ -154,6 +155,7 @@ def time_loop(cfg: SuperviseConfig, task: str, source, rounds: int) -> tuple[flo
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--tiny", action="store_true", help="CPU size: point mass, tiny TD-MPC and AnimateDiff")
     p.add_argument("--task", default=None, help="env (default door-open; tiny pointmass)")

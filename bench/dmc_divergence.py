@@ -12,8 +12,8 @@ import argparse
 
 import numpy as np
 
-import a2a_jax  # noqa: F401
-from a2a_jax.report import markdown_table
+import a2a_jax
+from a2a_jax.tables import markdown_table
 from ports import dmc_mjx
 from ports.dmc_ref import make_reference_env
 
@@ -34,6 +34,7 @@ def start_states(task: str, n: int, settle: int) -> list[tuple]:
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     parser = argparse.ArgumentParser()
     parser.add_argument("--starts", type=int, default=5)
     parser.add_argument("--steps", type=int, default=50)

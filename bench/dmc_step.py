@@ -25,11 +25,11 @@ import jax
 import numpy as np
 from timing import seconds_per_call
 
-import a2a_jax  # noqa: F401  (XLA flags, MUJOCO_GL, compile cache)
+import a2a_jax
 from a2a_jax.config import from_dict, merge, parse_overrides, to_dict
 from a2a_jax.envs.base import physics_backend
 from a2a_jax.envs.dmc.env import DmcConfig, DmcPhysicsConfig, make_env, random_policy, rollout
-from a2a_jax.report import markdown_table
+from a2a_jax.tables import markdown_table
 
 
 def physics_variant(overrides: str) -> DmcPhysicsConfig:
@@ -84,6 +84,7 @@ def reference_rates(task: str, episodes: int, steps: int, repeats: int) -> tuple
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     parser = argparse.ArgumentParser()
     parser.add_argument("--task", default="dmc-humanoid-walk")
     parser.add_argument("--envs", default="1,64")

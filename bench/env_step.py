@@ -24,12 +24,12 @@ import jax
 import numpy as np
 from timing import seconds_per_call
 
-import a2a_jax  # noqa: F401  (XLA flags, MUJOCO_GL, compile cache)
+import a2a_jax
 from a2a_jax.config import from_dict, merge, parse_overrides, to_dict
 from a2a_jax.envs.base import physics_backend
 from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
 from a2a_jax.envs.metaworld.rollout import expert_policy, first_success, rollout
-from a2a_jax.report import markdown_table
+from a2a_jax.tables import markdown_table
 
 
 def physics_variant(overrides: str) -> PhysicsConfig:
@@ -102,6 +102,7 @@ def step_breakdown(task: str, physics: PhysicsConfig, n_envs: int, repeats: int 
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     parser = argparse.ArgumentParser()
     parser.add_argument("--task", default="drawer-open")
     parser.add_argument("--envs", default="1,64")

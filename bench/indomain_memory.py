@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+import a2a_jax  # noqa: E402
 from a2a_jax.config import load_config
 from a2a_jax.data.latents import synthetic_clips
 from a2a_jax.diffusion import SamplerConfig, schedule_from_config
@@ -63,6 +64,7 @@ def _measure(name: str, fn, args: tuple, device, run: bool = True) -> tuple:
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--paper", action="store_true", help="paper config (configs/indomain.yaml) instead of the tiny one")
     p.add_argument("--precision", default="float32", choices=sorted(PRECISIONS))

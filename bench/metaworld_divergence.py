@@ -14,9 +14,9 @@ import argparse
 import mujoco
 import numpy as np
 
-import a2a_jax  # noqa: F401
+import a2a_jax
 from a2a_jax.envs.metaworld.tasks import task_names
-from a2a_jax.report import markdown_table
+from a2a_jax.tables import markdown_table
 from ports.metaworld_mjx import ConvertOptions, convert
 from ports.metaworld_ref import (
     load_state,
@@ -65,6 +65,7 @@ def gaps_cm(trace, reference) -> tuple[np.ndarray, np.ndarray]:
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     parser = argparse.ArgumentParser()
     parser.add_argument("--tasks", default=",".join(task_names()))
     parser.add_argument("--seeds", type=int, default=5)

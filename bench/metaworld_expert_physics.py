@@ -14,8 +14,9 @@ import argparse
 import mujoco
 import numpy as np
 
-import a2a_jax  # noqa: F401
-from a2a_jax.report import markdown_table, paired_success_p
+import a2a_jax
+from a2a_jax.eval.paired import paired_success_p
+from a2a_jax.tables import markdown_table
 from ports.metaworld_mjx import ConvertOptions, convert, geom_name
 from ports.metaworld_ref import (
     load_state,
@@ -87,6 +88,7 @@ def variants(task: str) -> dict[str, mujoco.MjModel | None]:
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     parser = argparse.ArgumentParser()
     parser.add_argument("--task", default="soccer")
     parser.add_argument("--seeds", type=int, default=48)

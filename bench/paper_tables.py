@@ -33,12 +33,13 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+import a2a_jax  # noqa: E402
 from a2a_jax import share_accelerator_with_torch  # noqa: E402
 
 share_accelerator_with_torch()  # before JAX starts: torch shares the GPU
 
 from a2a_jax.config import CONFIG_DIR  # noqa: E402
-from a2a_jax.report import markdown_table  # noqa: E402
+from a2a_jax.tables import markdown_table  # noqa: E402
 
 MODES_PER_SUPERVISION_TABLE = 6  # vanilla, indomain, finetune / dreambooth, pa, ipa (+ ground truth)
 
@@ -46,7 +47,7 @@ MODES_PER_SUPERVISION_TABLE = 6  # vanilla, indomain, finetune / dreambooth, pa,
 def table_config(table: str):
     """The dataclass config of ``configs/paper/<table>`` (its verb's)."""
     from a2a_jax.config import load_config
-    from a2a_jax.eval.plan import EvalPlanConfig
+    from a2a_jax.eval.plan_success import EvalPlanConfig
     from a2a_jax.eval.video_quality import FvdConfig
     from a2a_jax.rewards.discriminate import DiscriminateConfig
     from a2a_jax.rl.supervise import SuperviseConfig
@@ -87,6 +88,7 @@ def run_table(table: str, cfg, size: str, units: int, out: pathlib.Path) -> floa
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     tables = sorted(p.stem for p in (CONFIG_DIR / "paper").glob("*.yaml"))
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--size", default="tiny", choices=("tiny", "paper"))

@@ -14,12 +14,13 @@ import pathlib
 
 import jax
 
-import a2a_jax  # noqa: F401  (XLA flags, compile cache)
+import a2a_jax
 from a2a_jax.eval.prior_domain import PriorDomainConfig, prior_domain_report
-from a2a_jax.prior import DEFAULT_PRIOR, load_prior
+from a2a_jax.train.prior import DEFAULT_PRIOR, load_prior
 
 
 def main() -> None:
+    a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--prior", default=str(DEFAULT_PRIOR))
     parser.add_argument("--corpus", default=PriorDomainConfig.corpus, help="the prior's corpus config (collect_corpus_web for one trained on it)")

@@ -1,6 +1,6 @@
 """Torch trainers that adapt AnimateDiff itself: direct finetuning of the motion modules and
 DreamBooth LoRA on the SD 1.5 UNet + CLIP text encoder (configs and what they write:
-:mod:`a2a_jax.train.adaptation`), on the run machinery of :mod:`a2a_jax.runs`.
+:mod:`ports.adaptation_config`), on the loop of :mod:`a2a_jax.train_loop` and the checkpoint rules of :mod:`a2a_jax.checkpoints`.
 
 Shapes: cached clip latents (N, 1+F, h, w, 4) channels-last (the :mod:`a2a_jax.data.latents`
 cache) become UNetMotionModel inputs (B, 4, 1+F, h, w) with text embeddings repeated per frame
@@ -23,19 +23,11 @@ import torch
 import torch.nn.functional as F
 import yaml
 
+from a2a_jax.checkpoints import CheckpointError, Checkpoints, fields_except, resume
 from a2a_jax.config import ConfigError
 from a2a_jax.data.latents import LatentCacheError, load_latent_cache, save_latent_cache
-from a2a_jax.runs import (
-    CheckpointError,
-    Checkpoints,
-    Hooks,
-    StepLog,
-    atomic_dir,
-    fields_except,
-    output_lock,
-    resume,
-    train_loop,
-)
+from a2a_jax.run_folder import atomic_dir, output_lock
+from a2a_jax.train_loop import Hooks, StepLog, train_loop
 from ports.adaptation_config import PRECISIONS, AdaptationRunConfig, DreamBoothConfig, FinetuneConfig
 from ports.animatediff import (
     DTYPES,
@@ -50,7 +42,7 @@ from ports.dlpack import jax_to_torch
 from ports.tiny_checkpoints import build_tiny_animatediff
 
 CKPT_NAME = re.compile(r"step_(\d{7})")
-# Config fields that may change between a run and its resumption (the resume rule of a2a_jax.runs).
+# Config fields that may change between a run and its resumption (the resume rule of a2a_jax.checkpoints).
 RESUMABLE_CHANGES = ("steps", "resume", "log_every", "ckpt_every", "keep_checkpoints")
 
 
@@ -188,7 +180,7 @@ def trainable_parameters(modules: dict[str, torch.nn.Module]) -> dict[str, dict[
 def train_modules(tag: str, cfg, run_dir: pathlib.Path, latest: int | None, modules: dict[str, torch.nn.Module],
                   loss_at: Callable[[int], torch.Tensor], device: torch.device) -> list[float]:
     """AdamW over the trainable parameters of ``modules`` (clipped; GradScaler for float16), steps
-    ``start+1 .. cfg.steps`` of ``loss_at(step)`` under autocast on :func:`a2a_jax.runs.train_loop`;
+    ``start+1 .. cfg.steps`` of ``loss_at(step)`` under autocast on :func:`a2a_jax.train_loop.train_loop`;
     returns each step's loss."""
     params = trainable_parameters(modules)
     flat = [p for group in params.values() for p in group.values()]
@@ -326,7 +318,7 @@ def save_motion_adapter(unet, folder: pathlib.Path, config: dict | None = None) 
 
 
 def finetune(cfg: FinetuneConfig) -> TrainRun:
-    """Direct finetuning of AnimateDiff's motion modules (see :mod:`a2a_jax.train.adaptation`)."""
+    """Direct finetuning of AnimateDiff's motion modules (see :mod:`ports.adaptation_config`)."""
     _check_common(cfg)
     with output_lock(cfg.out_dir):
         return _finetune(cfg)
@@ -405,7 +397,7 @@ def save_dreambooth_lora(sd: AnimateDiff, folder: pathlib.Path) -> pathlib.Path:
 
 
 def dreambooth(cfg: DreamBoothConfig) -> TrainRun:
-    """DreamBooth LoRA on the SD 1.5 UNet and CLIP text encoder (see :mod:`a2a_jax.train.adaptation`)."""
+    """DreamBooth LoRA on the SD 1.5 UNet and CLIP text encoder (see :mod:`ports.adaptation_config`)."""
     _check_common(cfg)
     with output_lock(cfg.out_dir):
         return _dreambooth(cfg)

@@ -1,13 +1,40 @@
-"""Configs of the AnimateDiff adaptation trainers (``a2a finetune``, ``a2a dreambooth``): their
-one owner, imported by the torch trainers (:mod:`ports.adaptation`) and the CLI glue
-(:mod:`a2a_jax.train.adaptation`, which documents them); no torch here."""
+"""The configs of adapting AnimateDiff itself (paper §3.1.1–3.1.2): ``a2a finetune`` and
+``a2a dreambooth``. Their one owner, imported by the torch trainers (:mod:`ports.adaptation`) and the
+CLI; no torch here.
+
+* **Direct finetuning** (``FinetuneConfig``, configs/finetune.yaml): only the motion modules of
+  AnimateDiff's UNet train (diffusers' ``freeze_unet2d_params``), ε-prediction MSE on the
+  AnimateDiff schedule, with the text replaced by the empty prompt with probability
+  ``text_drop_prob`` (classifier-free guidance), on 9-frame clips (1 conditioning + 8 future frames)
+  of the demos. VAE latents + CLIP text embeddings are encoded once into a latent cache
+  (:mod:`a2a_jax.data.latents` format). AdamW lr 1e-4, betas (0.9, 0.999), weight decay 1e-2,
+  gradient clipping 1.0: AnimateDiff's motion-module training setup, which the paper follows.
+  Output: ``<out_dir>/motion_adapter``, a MotionAdapter folder: load it with
+  ``AnimateDiffConfig(base=<SD 1.5>, motion_adapter=<out_dir>/motion_adapter)``, mode ``finetune``.
+* **Subject customization** (``DreamBoothConfig``, configs/dreambooth.yaml): DreamBooth LoRA
+  (peft) on the SD 1.5 UNet and the CLIP text encoder, trained on ``stills`` still frames of one
+  environment with its identifier prompt ("a [D] robot arm", configs/prompts.yaml); no
+  prior-preservation loss. LoRA rank 8 / alpha 32 on to_q, to_v (UNet) and q_proj, v_proj (text),
+  lr 1e-4, 800 steps: the peft DreamBooth-LoRA example the official code builds on. Output:
+  ``<out_dir>/lora`` (diffusers LoRA format with its LoraConfig metadata): load it with
+  ``AnimateDiffConfig(..., dreambooth=<out_dir>/lora)``, mode ``dreambooth``.
+
+Both write ``config.yaml``, ``metrics.csv`` / ``metrics.jsonl`` (step, loss, grad_norm,
+steps_per_s), and ``checkpoints/step_XXXXXXX/`` (``state.safetensors`` + ``state.json``, no pickle:
+trainable parameters, AdamW and grad-scaler state, step, torch RNG state) written to a temporary
+folder, renamed when complete, then verified by ``checksums.json``.
+``resume=true`` continues from the newest checkpoint that verifies and gives the same result as an
+uninterrupted run: the batch, timesteps, noise and text dropout of step s are drawn from
+generators seeded by (seed, s). A non-finite loss stops the run naming the step and the last good
+checkpoint. The output folder is locked for the run (:mod:`a2a_jax.run_folder`).
+"""
 
 from __future__ import annotations
 
 import dataclasses
 
 from a2a_jax.config import setting
-from a2a_jax.stacks import AnimateDiffConfig
+from a2a_jax.pretrained import AnimateDiffConfig
 
 PRECISIONS = ("float32", "bfloat16", "float16")  # autocast dtype; parameters stay float32
 
@@ -64,7 +91,7 @@ TRAINED_STACK = AnimateDiffConfig(controlnet="", motion_lora="")
 class AdaptationRunConfig:
     """What both adaptation trainers share: the model, optimizer, precision and the run folder."""
 
-    animatediff: AnimateDiffConfig = TRAINED_STACK  # a2a_jax.stacks.AnimateDiffConfig fields, or one name (resolve_large)
+    animatediff: AnimateDiffConfig = TRAINED_STACK  # a2a_jax.pretrained.AnimateDiffConfig fields, or one name (resolve_large)
     tiny_model: bool = False  # animatediff.base empty: build a tiny random model under out_dir (CPU smoke)
     optim: AdamWConfig = AdamWConfig()
     precision: str = setting("float16", choices=PRECISIONS)  # autocast dtype (parameters stay float32)

@@ -24,7 +24,7 @@ Loading (``load_animatediff(AnimateDiffConfig)``), from local folders in diffuse
   our ``NoiseSchedule`` so the composer can compare it with the in-domain model's.
 * A missing folder or file raises FileNotFoundError listing every missing piece.
 
-``AnimateDiffConfig`` lives in :mod:`a2a_jax.stacks` (torch-free; its defaults are the paper's
+``AnimateDiffConfig`` lives in :mod:`a2a_jax.pretrained` (torch-free; its defaults are the paper's
 AnimateDiff stack under ``checkpoints/``). The same loader serves the trainers (``AnimateDiff``
 holds every component); :mod:`ports.tiny_checkpoints` writes tiny models that load through exactly
 this path (tests, CPU smoke runs).
@@ -56,7 +56,7 @@ import torch
 from a2a_jax.composition import ScoreModel
 from a2a_jax.diffusion.schedule import NoiseSchedule, make_schedule
 from a2a_jax.errors import MissingFileError
-from a2a_jax.stacks import AnimateDiffConfig
+from a2a_jax.pretrained import AnimateDiffConfig
 from a2a_jax.weights import Required, base_required, flat_required, unmet
 from ports.dlpack import jax_to_torch, torch_device, torch_to_jax
 

@@ -1,4 +1,4 @@
-"""I3D checkpoints (torch) -> Flax parameters of :class:`a2a_jax.eval.i3d.I3D`; a torch reference I3D.
+"""I3D checkpoints (torch) -> Flax parameters of :class:`a2a_jax.models.i3d.I3D`; a torch reference I3D.
 
 No weights ship with this project: FVD needs the Kinetics-400 I3D as a local file the user
 supplies, either
@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from a2a_jax.errors import MissingFileError
-from a2a_jax.eval.i3d import BN_EPS, I3D, LAYERS, MIXED_UNITS, I3DConfig, unit_channels
+from a2a_jax.models.i3d import BN_EPS, I3D, LAYERS, MIXED_UNITS, I3DConfig, unit_channels
 
 CHECKPOINT_HELP = (
     "FVD needs the Kinetics-400 I3D weights as a local file: pytorch-i3d's rgb_imagenet.pt (a state_dict) "

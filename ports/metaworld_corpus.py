@@ -196,9 +196,9 @@ class ReferenceEnvs:
 
 
 def view_record(state) -> dict[str, np.ndarray]:
-    """What a shard records per frame of envs with views: :func:`a2a_jax.data.collect.mjx_state`'s
+    """What a shard records per frame of envs with views: :func:`a2a_jax.data.format.mjx_state`'s
     arrays plus ``cam_pos``, ``cam_dir`` (float32 (B, 3)) and ``look`` (uint8 (B,), into LOOK_NAMES)."""
-    from a2a_jax.data.collect import mjx_state
+    from a2a_jax.data.format import mjx_state
 
     return {**mjx_state(state), "cam_pos": state.cam_pos, "cam_dir": state.cam_dir, "look": state.look}
 

@@ -40,7 +40,7 @@ import pathlib
 import mujoco
 import numpy as np
 
-from ports.metaworld_ref import WELD_DATA
+from ports.metaworld_ref import reset_mocap_welds
 from ports.mjx_convert import candidate_pairs, check_same_tree
 
 _CYL, _CAP, _BOX, _MESH = (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE,
@@ -424,11 +424,3 @@ def _strip_visual_meshes(spec: mujoco.MjSpec, original: mujoco.MjModel) -> None:
     for mesh in list(spec.meshes):
         if mesh.name not in used:
             spec.delete(mesh)
-
-
-def reset_mocap_welds(model: mujoco.MjModel) -> None:
-    """What every metaworld env does at construction: weld the hand to the mocap body with an
-    identity relative pose (``SawyerMocapBase.reset_mocap_welds``)."""
-    for i in range(model.neq):
-        if model.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
-            model.eq_data[i, : len(WELD_DATA)] = WELD_DATA

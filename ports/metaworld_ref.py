@@ -15,20 +15,27 @@ import numpy as np
 WELD_DATA = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 5.0])
 
 
+def reset_mocap_welds(model) -> None:
+    """What every metaworld env does at construction: weld the hand to the mocap body with an
+    identity relative pose (``SawyerMocapBase.reset_mocap_welds``), writing the 11 values it means."""
+    import mujoco
+
+    for i in range(model.neq):
+        if model.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
+            model.eq_data[i, : len(WELD_DATA)] = WELD_DATA
+
+
 @functools.cache
 def patch_metaworld():
     """Imports metaworld with the mujoco>=3.17 eq_data fix applied; returns the module."""
     import metaworld
-    import mujoco
     from metaworld import sawyer_xyz_env
 
-    def reset_mocap_welds(self) -> None:
+    def patched(self) -> None:
         if self.model.nmocap > 0 and self.model.eq_data is not None:
-            for i in range(self.model.eq_data.shape[0]):
-                if self.model.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
-                    self.model.eq_data[i, : len(WELD_DATA)] = WELD_DATA
+            reset_mocap_welds(self.model)
 
-    sawyer_xyz_env.SawyerMocapBase.reset_mocap_welds = reset_mocap_welds
+    sawyer_xyz_env.SawyerMocapBase.reset_mocap_welds = patched
     return metaworld
 
 
@@ -76,8 +83,6 @@ def simulate_model(env, model):
 def original_model(task: str):
     """The MjModel metaworld steps for ``task`` (its MJCF with the mocap welds its reset sets)."""
     import mujoco
-
-    from ports.metaworld_mjx import reset_mocap_welds
 
     env = make_reference_env(task, randomize=False)
     model = mujoco.MjModel.from_xml_path(str(env.model_name))

@@ -3,7 +3,7 @@ smoke runs; nothing is downloaded), and the offline CLIP tokenizer they use.
 
 * :func:`build_tiny_animatediff`: one SD-1.5-layout folder (+ MotionAdapter, optional SparseCtrl
   and a peft LCM LoRA), or one assembled AnimateDiffPipeline folder.
-* :func:`build_paper_checkpoints`: the public layout of ``a2a_jax.stacks`` under a root, every
+* :func:`build_paper_checkpoints`: the public layout of ``a2a_jax.pretrained`` under a root, every
   folder named and filled as its public repository (same subfolders and file names): two SD
   bases (``stable-diffusion-v1-5``, ``epiCRealism``), ``animatediff-motion-adapter-v1-5-3``,
   ``animatediff-sparsectrl-rgb``, ``animatediff-motion-lora-v1-5-3`` (AnimateDiff v3's domain
@@ -26,7 +26,7 @@ import pathlib
 
 import torch
 
-from a2a_jax.stacks import ANIMATEDIFF, ANIMATELCM, AnimateDiffConfig
+from a2a_jax.pretrained import ANIMATEDIFF, ANIMATELCM, AnimateDiffConfig
 
 PATH_FIELDS = ("base", "motion_adapter", "controlnet", "motion_lora", "lcm_lora")
 
@@ -258,7 +258,7 @@ def build_tiny_animatediff(
 
 def _relocate(cfg: AnimateDiffConfig, root: pathlib.Path) -> dict[str, str]:
     """A stack's path fields with ``checkpoints/`` replaced by ``root``, and its scheduler."""
-    from a2a_jax.stacks import CHECKPOINT_ROOT
+    from a2a_jax.pretrained import CHECKPOINT_ROOT
 
     paths = {f: (str(root / getattr(cfg, f).removeprefix(CHECKPOINT_ROOT + "/")) if getattr(cfg, f) else "")
              for f in PATH_FIELDS}

@@ -1,4 +1,4 @@
-"""VC-1 (Majumdar et al. 2023) frame encoder weights -> the Flax ViT of ``a2a_jax.planning.idm``.
+"""VC-1 (Majumdar et al. 2023) frame encoder weights -> the Flax ViT of ``a2a_jax.models.idm``.
 
 VC-1 base is a MAE-pretrained ViT-B/16 (timm layout); its checkpoint ``vc1_vitb.pth`` holds
 ``{"model": state_dict}`` (a bare state dict works too). Point ``IDMConfig.vc1_path`` at the
@@ -63,5 +63,5 @@ def vit_params(state: dict[str, np.ndarray], depth: int) -> dict[str, Any]:
 
 def load_vc1(folder: str | pathlib.Path, depth: int) -> dict[str, Any]:
     """``ViTEncoder`` params (numpy) of the VC-1 checkpoint in ``folder``, ``depth`` blocks
-    converted (their shapes are checked against the model by ``a2a_jax.planning.idm``)."""
+    converted (their shapes are checked against the model by ``a2a_jax.models.idm``)."""
     return vit_params(read_state_dict(folder), depth)

@@ -23,7 +23,9 @@ _pin_xdist_worker()
 
 import pytest  # noqa: E402
 
-import a2a_jax  # noqa: E402,F401  (sets MUJOCO_GL, XLA CPU flags and the compile cache before JAX starts)
+import a2a_jax  # noqa: E402
+
+a2a_jax.setup()  # MUJOCO_GL, XLA CPU flags and the compile cache, before JAX starts
 
 
 def pytest_xdist_auto_num_workers(config) -> int:

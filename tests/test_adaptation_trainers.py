@@ -24,9 +24,9 @@ from a2a_jax.config import ConfigError, load_config  # noqa: E402
 from a2a_jax.data import format as fmt  # noqa: E402
 from a2a_jax.data.collect import CollectConfig, PolicySpec, build_manifest, plan_shards, shard_entry  # noqa: E402
 from a2a_jax.data.format import DatasetError  # noqa: E402
-from a2a_jax.train.adaptation import DreamBoothConfig, FinetuneConfig  # noqa: E402
 from a2a_jax.train.indomain import LatentClips, load_latent_cache, save_latent_cache  # noqa: E402
 from ports import adaptation  # noqa: E402
+from ports.adaptation_config import DreamBoothConfig, FinetuneConfig  # noqa: E402
 from ports.animatediff import (  # noqa: E402
     AnimateDiffConfig,
     animatediff_cond,
@@ -349,5 +349,3 @@ def test_configs_and_cli_verbs():
     full = load_config(FinetuneConfig, "finetune")
     assert full.optim.lr == 1e-4 and full.text_drop_prob == 0.1 and full.data.frames == 8
     assert load_config(DreamBoothConfig, "dreambooth").data.stills == 20
-    assert cli.VERBS["finetune"].run == "a2a_jax.train.adaptation:cli_finetune"
-    assert cli.VERBS["dreambooth"].run == "a2a_jax.train.adaptation:cli_dreambooth"

@@ -50,9 +50,9 @@ def test_unknown_verb(capsys):
 
 def test_missing_file_is_a_user_error(capsys, tmp_path):
     """A missing run folder our code names (MissingFileError) is one line, not a traceback."""
+    from a2a_jax.checkpoints import load_run
     from a2a_jax.errors import MissingFileError, UserError
     from a2a_jax.planning.train_idm import IDM_RUN
-    from a2a_jax.runs import load_run
 
     with pytest.raises(MissingFileError) as info:
         load_run(tmp_path / "nope", IDM_RUN)
@@ -64,6 +64,17 @@ def test_top_level_help_lists_every_verb(capsys):
     for flag in ("--help", "-h"):
         rc, out, _ = run(capsys, flag)
         assert rc == 0 and all(f"  {verb} " in out for verb in cli.VERBS) and "A2A_TRACEBACK" in out
+
+
+def test_every_verb_has_one_entry_in_cli_verbs():
+    """Each verb's entry is a function of a2a_jax.cli.verbs, and each function there is a verb's."""
+    import inspect
+
+    from a2a_jax.cli import verbs
+
+    entries = {name for name, f in inspect.getmembers(verbs, inspect.isfunction) if f.__module__ == verbs.__name__}
+    assert entries == {v.entry for v in cli.VERBS.values()}
+    assert all(list(inspect.signature(getattr(verbs, e)).parameters) == ["cfg", "overrides"] for e in entries)
 
 
 @pytest.mark.parametrize("verb", [v for v, spec in cli.VERBS.items() if spec.config])
@@ -146,14 +157,17 @@ def test_xla_slow_compile_alarm_becomes_one_note():
                                          .strip(), "W kept", "python line"]
 
 
-def huge_allocation(overrides):
+def huge_allocation(cfg, overrides):
     import jax.numpy as jnp
 
     return int(jnp.ones((1 << 42,), jnp.float32).sum())  # 16 TiB: XLA's RESOURCE_EXHAUSTED on any device
 
 
 def test_out_of_memory_is_one_line_naming_what_to_lower(capsys, monkeypatch):
-    monkeypatch.setitem(cli.VERBS, "huge", cli.Verb(f"{__name__}:huge_allocation", "", "", "allocates 16 TiB"))
+    from a2a_jax.cli import verbs
+
+    monkeypatch.setattr(verbs, "huge", huge_allocation, raising=False)
+    monkeypatch.setitem(cli.VERBS, "huge", cli.Verb("huge", "", "", "allocates 16 TiB"))
     rc, _, err = run(capsys, "huge")
     assert rc == 2 and err.count("\n") == 1 and err.startswith("a2a huge: out of memory (")
     assert "batch_size" in err and "Traceback" not in err

@@ -28,8 +28,7 @@ from a2a_jax.data.loaders import Demos, video_clips
 from a2a_jax.envs.registry import make_task_env
 from a2a_jax.envs.wrappers import ActionRepeat
 from a2a_jax.rl import tdmpc
-from a2a_jax.rl.agent import load_agent, planner_carry, planner_policy
-from a2a_jax.rl.collect import collect_demos
+from a2a_jax.rl.agent import collect_demos, load_agent, planner_carry, planner_policy
 from a2a_jax.rl.supervise import SuperviseConfig, train_run
 from ports.render import RenderConfig
 

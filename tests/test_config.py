@@ -80,7 +80,7 @@ def _load(verb):
 def test_every_shipped_config_loads_as_some_verb():
     """Every file under configs/ (recursively, configs/paper/ included) loads as one verb's config,
     or, for a method's large model (configs/paper/large/), as an AnimateDiffConfig."""
-    from a2a_jax.stacks import AnimateDiffConfig
+    from a2a_jax.pretrained import AnimateDiffConfig
 
     classes = {verb: _load(verb) for verb, v in cli.VERBS.items() if v.config} | {"large": AnimateDiffConfig}
     assert len(config_names()) >= 20
@@ -129,7 +129,7 @@ def test_shipped_tiny_config_inherits_from_its_base():
 def test_nested_sections_start_from_the_parents_default():
     """EvalPlanConfig's sampler defaults to guidance=None (the mode's paper value); a config that
     sets only sampler.num_steps keeps that, not SamplerConfig's own 2.5."""
-    from a2a_jax.eval.plan import EvalPlanConfig
+    from a2a_jax.eval.plan_success import EvalPlanConfig
 
     assert load_config(EvalPlanConfig, "eval_plan", ["sampler.num_steps=3"]).sampler.guidance is None
 
@@ -152,7 +152,7 @@ def test_shipped_configs_do_not_restate_defaults():
         if spec.config:
             for name in startable_configs(_load(verb), spec.default):
                 owner.setdefault(name, _load(verb))
-    from a2a_jax.stacks import AnimateDiffConfig
+    from a2a_jax.pretrained import AnimateDiffConfig
 
     for name in config_names():
         raw = read(name)
@@ -192,7 +192,7 @@ def test_a_wheel_install_finds_every_config(tmp_path):
     import sys
 
     root, src = pathlib.Path(__file__).resolve().parents[1], tmp_path / "src"  # built in a copy: no build/ left
-    for part in ("a2a_jax", "ports"):
+    for part in ("a2a_jax", "ports", "configs"):
         shutil.copytree(root / part, src / part, ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(root / "pyproject.toml", src)
     pip = [sys.executable, "-m", "pip", "-q"]
@@ -213,14 +213,27 @@ def test_a_wheel_install_finds_every_config(tmp_path):
     assert proc.stdout.split() == [str(len(config_names())), "14"]
 
 
+def test_pyproject_lists_every_package():
+    """pyproject.toml lists its packages (the configs are mapped in from the top level): the list is
+    every folder of a2a_jax/ and ports/ with an __init__.py, the configs and the prior's assets."""
+    import pathlib
+    import tomllib
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    listed = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    tree = {".".join(p.parent.relative_to(root).parts) for part in ("a2a_jax", "ports")
+            for p in (root / part).rglob("__init__.py")}
+    assert sorted(listed) == sorted(tree | {"a2a_jax.configs", "a2a_jax.assets.prior"})
+
+
 def test_a_large_model_is_named_one_way_and_checked_at_load(tmp_path):
     """Every verb's large model is an AnimateDiffConfig: fields over the field's default, or one name
     (a stack, a shipped config, a YAML file) resolved when the config loads; unknown keys, in the
     section or in a named file, are refused then."""
-    from a2a_jax.eval.plan import EvalPlanConfig
+    from a2a_jax.eval.plan_success import EvalPlanConfig
+    from a2a_jax.pretrained import ANIMATEDIFF, ANIMATELCM, resolve_large
     from a2a_jax.rewards.discriminate import DiscriminateConfig
     from a2a_jax.rewards.source import RewardConfig
-    from a2a_jax.stacks import ANIMATEDIFF, ANIMATELCM, resolve_large
     from ports.adaptation_config import DreamBoothConfig, FinetuneConfig
 
     sup = _load("supervise")
@@ -259,9 +272,9 @@ def test_overrides_set_fields_of_a_named_large_model(tmp_path):
     import yaml
 
     from a2a_jax.config import parse_overrides
-    from a2a_jax.eval.plan import EvalPlanConfig, method_large
+    from a2a_jax.eval.plan_success import EvalPlanConfig, method_large
     from a2a_jax.eval.video_quality import FvdConfig
-    from a2a_jax.stacks import ANIMATELCM, resolve_large
+    from a2a_jax.pretrained import ANIMATELCM, resolve_large
 
     small = dataclasses.replace(ANIMATELCM, latent_size=8, dtype="float32")
     sup = _load("supervise")

@@ -8,7 +8,7 @@ import pytest
 from a2a_jax.diffusion import (
     add_noise,
     assert_same_schedule,
-    cfg,
+    classifier_free_guidance,
     continued_denoising,
     ddim_sample,
     ddim_step,
@@ -113,7 +113,7 @@ def test_continued_denoising_with_exact_score_of_a_single_clip_returns_it():
     assert float(jnp.mean((noised - clip) ** 2)) > 0.5
 
 
-def test_cfg_weight_one_is_conditional_and_zero_unconditional():
+def test_classifier_free_guidance_weight_one_is_conditional_and_zero_unconditional():
     def eps_fn(x, t, cond):
         return 0.5 * x + cond["text"].mean(axis=(1, 2))[:, None, None, None, None] + cond["frame"][:, None]
 
@@ -122,11 +122,11 @@ def test_cfg_weight_one_is_conditional_and_zero_unconditional():
     t = jnp.array([10, 500, 900])
     null = lambda c: {**c, "text": jnp.zeros_like(c["text"])}
     e_c, e_u = eps_fn(x, t, cond), eps_fn(x, t, null(cond))
-    np.testing.assert_allclose(cfg(eps_fn, 1.0, null)(x, t, cond), e_c, rtol=1e-6, atol=1e-6)
-    np.testing.assert_allclose(cfg(eps_fn, 0.0, null)(x, t, cond), e_u, rtol=1e-6, atol=1e-6)
-    np.testing.assert_allclose(cfg(eps_fn, 2.5, null)(x, t, cond), e_u + 2.5 * (e_c - e_u), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(classifier_free_guidance(eps_fn, 1.0, null)(x, t, cond), e_c, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(classifier_free_guidance(eps_fn, 0.0, null)(x, t, cond), e_u, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(classifier_free_guidance(eps_fn, 2.5, null)(x, t, cond), e_u + 2.5 * (e_c - e_u), rtol=1e-5, atol=1e-5)
     # default null cond zeros every leaf
-    np.testing.assert_allclose(cfg(eps_fn, 0.0)(x, t, cond), 0.5 * x, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(classifier_free_guidance(eps_fn, 0.0)(x, t, cond), 0.5 * x, rtol=1e-6, atol=1e-6)
 
 
 def test_sampler_argument_errors():

@@ -127,9 +127,9 @@ def test_bad_task_names_and_action_shapes():
     env = make_env("dmc-humanoid-walk")
     state = jax.eval_shape(lambda k: env._reset(k, 3), jax.random.PRNGKey(0))  # traced, not compiled
     with pytest.raises(ValueError, match=r"\(3, 21\).*\(3, 17\)"):
-        env.step_batched(state, jnp.zeros((3, 17)))
+        env.step(state, jnp.zeros((3, 17)))
     with pytest.raises(ValueError, match=r"\(3, 21\).*\(21,\)"):
-        env.step_batched(state, jnp.zeros(21))
+        env.step(state, jnp.zeros(21))
 
 
 @pytest.mark.parametrize("task", ["dmc-humanoid-walk", "dmc-dog-walk"])

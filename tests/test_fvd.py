@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from a2a_jax.eval.fvd import feature_stats, frechet_distance, fvd_from_features
-from a2a_jax.eval.i3d import I3D, I3DConfig, extract_features, feature_fn, init_i3d_params, preprocess_videos
+from a2a_jax.models.i3d import I3D, I3DConfig, extract_features, feature_fn, init_i3d_params, preprocess_videos
 
 TINY = I3DConfig(resolution=32, width_divisor=16)
 

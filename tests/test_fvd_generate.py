@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from a2a_jax import cli
 from a2a_jax.composition import MODES, CompositionConfig, composed_eps_fn, indomain_score_model
 from a2a_jax.config import load_config
 from a2a_jax.diffusion.sampling import SamplerConfig, continued_denoising, ddim_sample
@@ -183,7 +184,7 @@ def test_a2a_fvd_writes_the_paper_table_strips_and_resumes(fvd_setup, monkeypatc
 
     root, overrides = fvd_setup
     logs = []
-    assert vq.cli_fvd(["config=fvd_tiny", *overrides]) == 0
+    assert cli.run(["fvd", "config=fvd_tiny", *overrides]) == 0
     out = root / "out"
     table = json.loads((out / "fvd.json").read_text())
     assert table["note"] == vq.RANDOM_I3D_NOTE
@@ -226,7 +227,7 @@ def test_a2a_fvd_refuses_missing_checkpoints_before_any_work(tmp_path):
     cfg = dataclasses.replace(cfg, methods=())
     with pytest.raises(Exception, match="methods need distinct names"):
         run_fvd(cfg)
-    from a2a_jax.eval.plan import PlanMethod
+    from a2a_jax.eval.plan_success import PlanMethod
 
     cfg = dataclasses.replace(cfg, methods=(PlanMethod("x", "indomain", indomain=str(tmp_path)),))
     with pytest.raises(FileNotFoundError, match=r"in-domain run"):
@@ -277,7 +278,7 @@ def test_a2a_fvd_continued_denoising_runs_16_frames_through_8_frame_models(fvd_s
     same weights run over 15 frames behind the real first one; real and generated clips are 16 long."""
     from imageio.v2 import imread
 
-    from a2a_jax.eval.plan import indomain_plan_model
+    from a2a_jax.eval.plan_success import indomain_plan_model
     from a2a_jax.eval.video_quality import FvdConfig, run_fvd
 
     root, overrides = fvd_setup

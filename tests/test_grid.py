@@ -194,7 +194,7 @@ def tiny_eval_plan(root: pathlib.Path):
     from a2a_jax.config import load_config
     from a2a_jax.diffusion.sampling import SamplerConfig
     from a2a_jax.eval.miniature import untrained_run
-    from a2a_jax.eval.plan import EvalPlanConfig, PlanMethod
+    from a2a_jax.eval.plan_success import EvalPlanConfig, PlanMethod
     from a2a_jax.planning.train_idm import IDMTrainConfig, untrained_idm
     from a2a_jax.train.indomain import IndomainTrainConfig
     from ports.render import RenderConfig
@@ -208,7 +208,7 @@ def tiny_eval_plan(root: pathlib.Path):
 
 
 def test_eval_plan_through_two_ray_workers_equals_one_process(local_ray, tmp_path):
-    from a2a_jax.eval.plan import evaluate
+    from a2a_jax.eval.plan_success import evaluate
 
     cfg = tiny_eval_plan(tmp_path)
     here = evaluate(dataclasses.replace(cfg, out_dir=str(tmp_path / "here")), log=lambda s: None)

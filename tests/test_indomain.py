@@ -8,16 +8,16 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from a2a_jax import cli
+from a2a_jax.checkpoints import Checkpoints, load_run
 from a2a_jax.config import load_config
 from a2a_jax.data.latents import LatentClips, load_latent_cache, save_latent_cache, synthetic_clips
-from a2a_jax.diffusion import cfg as guided
+from a2a_jax.diffusion import classifier_free_guidance as guided
 from a2a_jax.diffusion import continued_denoising, make_schedule
 from a2a_jax.models import IndomainUNet, drop_text, eps_fn, init_params, param_count
-from a2a_jax.runs import Checkpoints, load_run
 from a2a_jax.train.indomain import (
     INDOMAIN_RUN,
     IndomainTrainConfig,
-    cli_train_indomain,
     init_key,
     init_state,
     train,
@@ -127,7 +127,7 @@ def test_cfg_weight_one_equals_the_conditional_prediction(tiny):
 
 def test_cli_run_loss_falls_and_writes_logs_checkpoints_samples(tiny, tmp_path):
     out = tmp_path / "cli"
-    assert cli_train_indomain(["config=indomain_tiny", f"out_dir={out}", "steps=60", "log_every=20",
+    assert cli.run(["train-indomain", "config=indomain_tiny", f"out_dir={out}", "steps=60", "log_every=20",
                                "ckpt_every=30", "sample_every=60", "sampler.num_steps=4"]) == 0
     rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["step"] for r in rows] == [20, 40, 60]
@@ -171,7 +171,7 @@ def test_nan_loss_stops_naming_the_step_and_keeps_the_last_good_checkpoint(tiny,
 def test_a_corrupt_checkpoint_is_named_and_resume_falls_back_or_refuses(tiny, tmp_path, capsys):
     from test_runs import damage_checkpoint
 
-    from a2a_jax import cli
+
 
     _, data, _, _ = tiny
     cache, out = tmp_path / "clips.npz", tmp_path / "run"
@@ -249,7 +249,7 @@ def test_latent_cache_round_trip(tiny, tmp_path):
 def test_cli_trains_on_a_demos_folder_encoding_its_latent_cache_once(tiny, tmp_path, capsys):
     from test_runs import write_demos
 
-    from a2a_jax import cli
+
 
     demos, out = tmp_path / "demos", tmp_path / "run"
     write_demos(demos, size=8 * tiny[0].model.latent_size, episodes=4)
@@ -267,7 +267,7 @@ def test_cli_trains_on_a_demos_folder_encoding_its_latent_cache_once(tiny, tmp_p
 
 
 def test_cli_nan_stop_is_one_line_naming_the_step_and_checkpoint(tiny, tmp_path, capsys):
-    from a2a_jax import cli
+
 
     _, data, _, _ = tiny
     bad = tmp_path / "nan.npz"

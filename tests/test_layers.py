@@ -14,15 +14,16 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 # the layer of each first-level part of a2a_jax, bottom first; a module may import its own layer and below
 LAYERS = (
-    ("shared", ("config", "errors", "parallel", "progress", "runs", "video", "report", "stacks", "weights", "grid")),
+    ("shared", ("config", "errors", "parallel", "progress", "runtime", "run_folder", "checkpoints", "train_loop", "video",
+                "tables", "pretrained", "weights", "grid")),
     ("envs", ("envs", "prompts")),  # prompts: the task table the env registry reads
     ("data", ("data",)),
     ("models", ("models", "diffusion")),
     ("composition", ("composition",)),
-    ("planning | rewards", ("planning", "rewards", "train", "prior")),  # train/, prior.py: the trainers beside them
+    ("planning | rewards", ("planning", "rewards", "train")),  # train/: the trainers beside them
     ("rl", ("rl",)),
     ("eval", ("eval",)),
-    ("entry points", ("cli", "quickstart", "__init__")),
+    ("entry points", ("cli", "__init__")),
 )
 RANK = {part: rank for rank, (_, parts) in enumerate(LAYERS) for part in parts}
 APART = {("planning", "rewards"), ("rewards", "planning")}
@@ -128,17 +129,79 @@ def test_the_rules_catch_what_they_forbid():
     and a torch import reached through a ports module imported at module level."""
     made_up = {
         "a2a_jax.data.collect": "import numpy\ndef f():\n    from a2a_jax.rl.agent import load_agent\n",
-        "a2a_jax.envs.registry": "from a2a_jax.prompts import prompt_table\nfrom a2a_jax.eval import plan\n",
+        "a2a_jax.envs.registry": "from a2a_jax.prompts import prompt_table\nfrom a2a_jax.eval import plan_success\n",
         "a2a_jax.rewards.source": "from ..planning import codec\nfrom a2a_jax.composition import compose\n",
-        "a2a_jax.eval.plan": "from a2a_jax import stacks\nfrom a2a_jax.rl import agent\n",
+        "a2a_jax.eval.plan_success": "from a2a_jax import pretrained\nfrom a2a_jax.rl import agent\n",
     }
     assert upward_imports(made_up) == [
         "a2a_jax.data.collect (data) -> a2a_jax.rl.agent (rl), in a function",
         "a2a_jax.envs.registry (envs) -> a2a_jax.eval (eval), module level",
         "a2a_jax.rewards.source (planning | rewards) -> a2a_jax.planning (planning | rewards), module level",
     ]
-    ports = {"a2a_jax.eval.plan": "def f():\n    from ports.animatediff import load\nfrom ports.render import R\n",
+    ports = {"a2a_jax.eval.plan_success": "def f():\n    from ports.animatediff import load\nfrom ports.render import R\n",
              "ports.render": "import mujoco\nfrom ports.textures import t\n", "ports.textures": "import numpy\n",
              "a2a_jax.planning.codec": "from ports.animatediff import encode\n",
              "ports.animatediff": "import numpy\nimport torch\n"}
     assert foreign_at_import(ports) == {"a2a_jax.planning.codec": ["ports.animatediff", "torch"]}
+
+
+def import_cycles(sources: dict[str, str]) -> list[list[str]]:
+    """The cycles of the graph "module imports module" (at module level or in a function) among
+    ``sources``: each strongly connected component of more than one module, sorted."""
+    graph = {name: {t for t, _ in imports(name, src) if t in sources and t != name} for name, src in sources.items()}
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v: str) -> None:  # Tarjan
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                out.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(out)
+
+
+def test_no_import_cycles():
+    sources = {k: v for k, v in tree_sources().items() if not k.endswith("__init__") and k not in ("a2a_jax", "ports")}
+    assert import_cycles(sources) == []
+    assert import_cycles({"ports.a": "def f():\n    from ports.b import g\n", "ports.b": "from ports import a\n",
+                          "ports.c": "import ports.a\n"}) == [["ports.a", "ports.b"]]
+
+
+def test_importing_a2a_jax_changes_nothing_and_setup_does_the_settings():
+    """``import a2a_jax`` leaves the environment and the import system as they were; ``setup()``
+    sets the documented settings (an explicit one wins), once; the public names resolve."""
+    import subprocess
+    import sys
+
+    code = ("import os, sys\n"
+            "env, finders = dict(os.environ), list(sys.meta_path)\n"
+            "import a2a_jax\n"
+            "assert dict(os.environ) == env and sys.meta_path == finders, 'import a2a_jax changed the process'\n"
+            "a2a_jax.setup(); a2a_jax.setup()\n"
+            "assert os.environ['MUJOCO_GL'] == 'osmesa' and os.environ['JAX_COMPILATION_CACHE_DIR'] == a2a_jax.runtime.COMPILE_CACHE\n"
+            "assert len(sys.meta_path) == len(finders) + 1\n"
+            "missing = [n for n in a2a_jax.__all__ if not hasattr(a2a_jax, n)]\n"
+            "assert not missing, missing\n"
+            "print('ok')")
+    env = {k: v for k, v in __import__("os").environ.items() if k not in ("JAX_COMPILATION_CACHE_DIR", "MUJOCO_GL")}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                          env={**env, "MUJOCO_GL": "osmesa"}, cwd=ROOT)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-2000:]

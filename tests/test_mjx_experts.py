@@ -16,7 +16,7 @@ from metaworld_harness import make_env, reference_expert_from_states
 
 from a2a_jax.envs.metaworld.rollout import expert_policy, first_success, rollout
 from a2a_jax.envs.metaworld.tasks import task_names
-from a2a_jax.report import paired_success_p as paired_p
+from a2a_jax.eval.paired import paired_success_p as paired_p
 
 N_SEEDS, STEPS = 10, 150  # CI tasks
 SLOW_SEEDS = 30  # other tasks, whole episodes
@@ -85,4 +85,4 @@ def test_bad_input_errors():
     env = make_env(CI_TASKS[0])
     state = jax.eval_shape(lambda k: env._reset(k, 3), jax.random.PRNGKey(0))
     with pytest.raises(ValueError, match=r"action must have shape \(3, 4\)"):
-        jax.eval_shape(env.step_batched, state, jnp.zeros((3, 3)))
+        jax.eval_shape(env.step, state, jnp.zeros((3, 3)))

@@ -5,9 +5,9 @@ a folder laid out as the public repositories (tiny models), takes a step through
 import pytest
 
 from a2a_jax.config import CONFIG_DIR, load_config
-from a2a_jax.stacks import ANIMATEDIFF, ANIMATELCM, AnimateDiffConfig, resolve_large
+from a2a_jax.pretrained import ANIMATEDIFF, ANIMATELCM, AnimateDiffConfig, resolve_large
 
-VERB = {"planning": ("a2a_jax.eval.plan", "EvalPlanConfig"), "supervision": ("a2a_jax.rl.supervise", "SuperviseConfig"),
+VERB = {"planning": ("a2a_jax.eval.plan_success", "EvalPlanConfig"), "supervision": ("a2a_jax.rl.supervise", "SuperviseConfig"),
         "fvd": ("a2a_jax.eval.video_quality", "FvdConfig"), "discrimination": ("a2a_jax.rewards.discriminate",
                                                                                "DiscriminateConfig")}
 TABLES = sorted(p.stem for p in (CONFIG_DIR / "paper").glob("*.yaml"))
@@ -36,7 +36,7 @@ def test_paper_config_loads_and_names_the_papers_stack(table):
 
 
 def test_every_planning_table_refuses_missing_checkpoints_before_env_work(tmp_path, monkeypatch):
-    import a2a_jax.eval.plan as plan
+    import a2a_jax.eval.plan_success as plan
 
     monkeypatch.chdir(tmp_path)  # no checkpoints/ here
     for table in [t for t in TABLES if t.startswith("planning")]:
@@ -113,7 +113,7 @@ def test_paper_config_loads_its_models_from_the_public_layout(table, public_layo
         source = reward_source_from_config(reward, task)
         assert source.model.frames is None  # vanilla: the large model alone
         return
-    from a2a_jax.eval.plan import EvalPlanConfig, load_method
+    from a2a_jax.eval.plan_success import EvalPlanConfig, load_method
     from a2a_jax.eval.video_quality import kind_frames
 
     lengths = list(kind_frames(cfg).values()) if table.startswith("fvd") else [None]  # None: the models' own

@@ -15,7 +15,7 @@ torch.set_num_threads(1)
 
 from a2a_jax.composition import CompositionConfig, composed_eps_fn  # noqa: E402
 from a2a_jax.diffusion import ddim_sample, lcm_sample  # noqa: E402
-from a2a_jax.stacks import AnimateDiffConfig  # noqa: E402
+from a2a_jax.pretrained import AnimateDiffConfig  # noqa: E402
 from ports.animatediff import animatediff_cond, animatediff_score_model, encode_frames, load_animatediff  # noqa: E402
 from ports.tiny_checkpoints import build_paper_checkpoints  # noqa: E402
 

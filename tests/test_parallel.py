@@ -138,10 +138,10 @@ def _four_planning(tmp: str) -> dict:
     from a2a_jax.composition import CompositionConfig
     from a2a_jax.diffusion.sampling import SamplerConfig
     from a2a_jax.envs.pointmass import make_env
-    from a2a_jax.eval.plan import animatediff_plan_model
+    from a2a_jax.eval.plan_success import animatediff_plan_model
+    from a2a_jax.models.idm import ConvEncoderConfig, IDMConfig, InverseDynamics, init_idm
     from a2a_jax.parallel import device_mesh, local_devices, map_shards, shard_batch
     from a2a_jax.planning.codec import animatediff_codec, sharded_codec, standin_codec
-    from a2a_jax.planning.idm import ConvEncoderConfig, IDMConfig, InverseDynamics, init_idm
     from a2a_jax.planning.planner import VideoPlanner, closed_loop, sharded_plan_model
     from a2a_jax.planning.train_idm import idm_action_fn
     from ports.animatediff import animatediff_cond, load_animatediff_replicas, replica_devices
@@ -258,6 +258,7 @@ def _four_rewards(tmp: str) -> dict:
 
     from a2a_jax.composition import CompositionConfig
     from a2a_jax.parallel import device_mesh
+    from a2a_jax.pretrained import AnimateDiffConfig
     from a2a_jax.rewards.source import RewardConfig, reward_source_from_config
     from a2a_jax.rewards.tadpole import (
         TadpoleConfig,
@@ -266,7 +267,6 @@ def _four_rewards(tmp: str) -> dict:
         tadpole_rewards,
         window_ends,
     )
-    from a2a_jax.stacks import AnimateDiffConfig
 
     mesh1, mesh4 = device_mesh(1), device_mesh(4)
     out = {}

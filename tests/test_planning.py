@@ -12,7 +12,7 @@ import pytest
 
 from a2a_jax.config import load_config
 from a2a_jax.eval.plan_tables import aggregate, markdown, merge_rows, write_tables
-from a2a_jax.planning.idm import ConvEncoderConfig, IDMConfig, InverseDynamics, ViTConfig, ViTEncoder, init_idm
+from a2a_jax.models.idm import ConvEncoderConfig, IDMConfig, InverseDynamics, ViTConfig, ViTEncoder, init_idm
 from a2a_jax.planning.train_idm import IDMTrainConfig, Transitions, train_idm, transition_index
 
 TINY_IDM = IDMConfig(conv=ConvEncoderConfig(32, (8, 16, 16), 32), hidden=(32,))
@@ -72,7 +72,7 @@ def test_separate_runs_merge_newest_row_wins():
 
 
 def test_eval_plan_refuses_missing_checkpoints_before_env_work(tmp_path, monkeypatch):
-    import a2a_jax.eval.plan as plan
+    import a2a_jax.eval.plan_success as plan
 
     def no_env(*a, **k):
         raise AssertionError("an environment was built before the checkpoint check")
@@ -135,7 +135,7 @@ def test_idm_loss_falls_and_resume_equals_uninterrupted_run(tmp_path):
 def test_idm_resume_skips_a_corrupt_checkpoint_and_refuses_when_none_verifies(tmp_path, capsys):
     from test_runs import damage_checkpoint
 
-    from a2a_jax.runs import CheckpointError
+    from a2a_jax.checkpoints import CheckpointError
 
     data = _square_transitions(n_eps=2)
     cfg = IDMTrainConfig(model=TINY_IDM, epochs=4, batch_size=8, ckpt_every=2, keep_checkpoints=2, log_every=1000,
@@ -198,7 +198,7 @@ def test_vc1_encoder_needs_a_local_folder_and_loads_timm_weights(tmp_path):
     own pre-norm transformer layers (the same block as timm's) on a tiny ViT."""
     torch = pytest.importorskip("torch")
     torch.set_num_threads(1)
-    from a2a_jax.planning.idm import load_frozen_encoder
+    from a2a_jax.models.idm import load_frozen_encoder
 
     with pytest.raises(FileNotFoundError, match="vc1_path"):
         load_frozen_encoder(IDMConfig(encoder="vc1", vc1_path=str(tmp_path / "missing")))
@@ -383,7 +383,7 @@ def test_oracle_planner_with_trained_idm_solves_drawer_open(tmp_path_factory):
     x is mostly depth from corner2, under a pixel per step at 64 px (held-out sign agreement of
     the IDM's x action 0.7, y and z 0.95). ~10 min on a 2-core CPU, hence slow."""
     from a2a_jax.data.collect import CollectConfig, PolicySpec, collect
-    from a2a_jax.eval.plan import EvalPlanConfig, PlanMethod, evaluate
+    from a2a_jax.eval.plan_success import EvalPlanConfig, PlanMethod, evaluate
     from ports.render import RenderConfig
 
     root = tmp_path_factory.mktemp("oracle")
@@ -406,9 +406,9 @@ def test_oracle_planner_with_trained_idm_solves_drawer_open(tmp_path_factory):
     (root / "idm0").mkdir()
     import yaml
 
+    from a2a_jax.checkpoints import Checkpoints
     from a2a_jax.config import to_dict
     from a2a_jax.planning.train_idm import initial_state
-    from a2a_jax.runs import Checkpoints
 
     (root / "idm0" / "config.yaml").write_text(yaml.safe_dump(to_dict(untrained), sort_keys=False))
     store = Checkpoints(root / "idm0")

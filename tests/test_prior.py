@@ -21,7 +21,9 @@ from a2a_jax.diffusion.sampling import ddim_sample
 from a2a_jax.diffusion.schedule import ScheduleConfig, schedule_from_config
 from a2a_jax.errors import UserError
 from a2a_jax.models.indomain_unet import IndomainUNet, IndomainUNetConfig, init_params
-from a2a_jax.prior import (
+from a2a_jax.prompts import corpus_captions, prompt_table
+from a2a_jax.train.indomain import init_key
+from a2a_jax.train.prior import (
     PriorConfig,
     PriorTrainConfig,
     corpus_latents,
@@ -33,8 +35,6 @@ from a2a_jax.prior import (
     train_prior,
     training_clips,
 )
-from a2a_jax.prompts import corpus_captions, prompt_table
-from a2a_jax.train.indomain import init_key
 
 TINY_MODEL = IndomainUNetConfig(frames=3, latent_size=8, model_channels=16, num_res_blocks=1, channel_mult=(1, 2),
                                 attention_resolutions=(2,), head_channels=8, norm_groups=8, text_dim=16,

@@ -20,7 +20,7 @@ from a2a_jax.eval.prior_domain import (
     prior_tasks,
 )
 from a2a_jax.models.indomain_unet import IndomainUNetConfig
-from a2a_jax.prior import PriorConfig, init_prior, save_prior
+from a2a_jax.train.prior import PriorConfig, init_prior, save_prior
 from ports.corpus_views import episode_view, free_pose, near_indomain
 
 TINY = PriorConfig(model=IndomainUNetConfig(

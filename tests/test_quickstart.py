@@ -18,8 +18,8 @@ from a2a_jax.eval import miniature
 from a2a_jax.eval.miniature import METHODS, MiniatureConfig, run_miniature
 from a2a_jax.eval.prior_domain import PriorDomainConfig
 from a2a_jax.grid import GridConfig
-from a2a_jax.prior import PriorConfig, init_prior, save_prior
 from a2a_jax.train.indomain import IndomainTrainConfig
+from a2a_jax.train.prior import PriorConfig, init_prior, save_prior
 from ports.render import RenderConfig
 
 INDOMAIN = load_config(IndomainTrainConfig, "indomain_tiny", ["model.latent_size=8"])  # 3 frames, 8x8 latents

@@ -1,4 +1,4 @@
-"""The run core (a2a_jax.runs): output-folder locks, the progress convention's ETA, the reward's
+"""The run core (a2a_jax.run_folder, a2a_jax.checkpoints, a2a_jax.train_loop): output-folder locks, the progress convention's ETA, the reward's
 own prior strength, and user-caused failures in the data / training path ending as one line
 through the CLI (exit 2). Fast: no model is compiled here."""
 
@@ -14,14 +14,15 @@ import numpy as np
 import pytest
 
 from a2a_jax import cli
+from a2a_jax.checkpoints import CheckpointError, Checkpoints
 from a2a_jax.composition import CompositionConfig
 from a2a_jax.config import load_config
 from a2a_jax.data.collect import CollectConfig, PolicySpec, build_manifest, plan_shards, shard_entry
 from a2a_jax.data.format import write_manifest, write_npz
+from a2a_jax.pretrained import AnimateDiffConfig
 from a2a_jax.progress import Progress, eta_seconds
 from a2a_jax.rewards.source import RewardConfig, reward_composition
-from a2a_jax.runs import CheckpointError, Checkpoints, OutputLockedError, jsonl_keep, output_lock
-from a2a_jax.stacks import AnimateDiffConfig
+from a2a_jax.run_folder import OutputLockedError, jsonl_keep, output_lock
 
 
 def write_demos(root, size: int = 64, episodes: int = 2, steps: int = 6) -> CollectConfig:
@@ -82,7 +83,7 @@ def test_a_second_writer_in_process_is_refused_by_pid(tmp_path):
 
 def test_a_second_process_is_refused_and_kill_9_leaves_no_stale_lock(tmp_path):
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time; from a2a_jax.runs import output_lock\n"
+        [sys.executable, "-c", "import sys, time; from a2a_jax.run_folder import output_lock\n"
          f"with output_lock({str(tmp_path / 'run')!r}):\n    print('locked', flush=True); time.sleep(60)"],
         stdout=subprocess.PIPE, text=True)
     try:

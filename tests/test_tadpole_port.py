@@ -14,9 +14,9 @@ torch.set_num_threads(1)
 
 from a2a_jax.composition import CompositionConfig  # noqa: E402
 from a2a_jax.diffusion.sampling import add_noise  # noqa: E402
+from a2a_jax.pretrained import AnimateDiffConfig  # noqa: E402
 from a2a_jax.rewards.source import RewardConfig, reward_source_from_config  # noqa: E402
 from a2a_jax.rewards.tadpole import TadpoleConfig, episode_noise, tadpole_rewards, window_ends  # noqa: E402
-from a2a_jax.stacks import AnimateDiffConfig  # noqa: E402
 from ports.tiny_checkpoints import build_tiny_animatediff  # noqa: E402
 
 N, S, L = 4, 2, 9  # context, stride, steps

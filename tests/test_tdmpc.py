@@ -119,7 +119,7 @@ def test_resume_after_kill_equals_uninterrupted_run(tmp_path):
 def test_resume_falls_back_past_a_corrupt_checkpoint_to_the_same_result(tmp_path, capsys):
     from test_runs import damage_checkpoint
 
-    from a2a_jax.runs import CheckpointError, Checkpoints
+    from a2a_jax.checkpoints import CheckpointError, Checkpoints
 
     over = ["train_steps=1000", "tdmpc.seed_steps=200", "eval_every=600", "ckpt_every=2", "eval_episodes=4"]
     cfg = load_config(SuperviseConfig, "tdmpc_tiny", over)
@@ -206,10 +206,10 @@ def test_physics_backend_is_part_of_the_resume_rule(tmp_path):
 
     import yaml
 
+    from a2a_jax.checkpoints import check_resumable
     from a2a_jax.config import ConfigError, to_dict
     from a2a_jax.envs.base import BackendConfig
     from a2a_jax.rl.supervise import RESUME_MUST_MATCH
-    from a2a_jax.runs import check_resumable
 
     cfg = load_config(SuperviseConfig, "tdmpc_tiny", ["physics.backend=mujoco"])
     assert cfg.physics == BackendConfig("mujoco")

@@ -11,7 +11,7 @@ first success (so every video shows the finished task for a moment), or at ``max
 bytes, and a task's shards do not depend on which other tasks the dataset holds.
 
 The expert: MetaWorld's scripted JAX experts, or (``agent=<run dir>``) a TD-MPC agent trained by
-``a2a supervise``, loaded by :mod:`a2a_jax.rl.collect` (the ``a2a collect`` entry) and passed in as an
+``a2a supervise``, loaded by :func:`a2a_jax.rl.agent.agent_expert` and passed in as an
 :class:`AgentExpert` (its eval-mode planner, in the env it was trained in, one recorded step =
 ``action_repeat`` env steps, as it was trained); that is how the DMC demos
 (humanoid, dog walking; configs/collect_dmc*.yaml) are made. The manifest records the run dir
@@ -60,6 +60,7 @@ from a2a_jax.data.format import (
     VERSION,
     DatasetError,
     check_shard,
+    mjx_state,
     read_manifest,
     sha256_file,
     shard_file,
@@ -74,7 +75,7 @@ from a2a_jax.envs.names import parse_task
 from a2a_jax.envs.registry import env_tasks
 from a2a_jax.grid import Cell, GridConfig, run_grid
 from a2a_jax.prompts import corpus_captions, corpus_prompts, seen_tasks
-from a2a_jax.runs import LOCK_FILE, TMP_SUFFIX, output_lock, remove_temp_files
+from a2a_jax.run_folder import LOCK_FILE, TMP_SUFFIX, output_lock, remove_temp_files
 from ports.corpus_views import ViewsConfig, episode_view, validate_views
 from ports.render import RenderConfig
 
@@ -243,10 +244,6 @@ def episode_end(first: np.ndarray, max_steps: int, steps_after_success: int | No
     return np.where(first > 0, np.minimum(first + steps_after_success, max_steps), max_steps)
 
 
-def mjx_state(state) -> dict[str, np.ndarray]:
-    """What a shard records of a batched MJX env state (host arrays) at each frame."""
-    d = state.data
-    return {"obs": state.obs, "qpos": d.qpos, "qvel": d.qvel, "mocap_pos": d.mocap_pos, "mocap_quat": d.mocap_quat}
 
 
 _jit = functools.cache(jax.jit)  # one compiled function per (hashable) policy
@@ -347,7 +344,7 @@ class EpisodeSource:
 @dataclasses.dataclass(frozen=True)
 class AgentExpert:
     """A trained agent as the expert of an ``agent=`` dataset (built above this layer:
-    :func:`a2a_jax.rl.collect.agent_expert`): its task, checkpoint step and episode source."""
+    :func:`a2a_jax.rl.agent.agent_expert`): its task, checkpoint step and episode source."""
 
     task: str
     step: int  # the checkpoint's agent step, recorded in the manifest
@@ -444,11 +441,11 @@ def refuse_foreign_folder(root: pathlib.Path) -> None:
 def collect(cfg: CollectConfig, log: Callable[[str], None] = print,
             agent: AgentExpert | None = None) -> list[ShardReport]:
     """Collects (or resumes) the dataset ``cfg`` describes under ``cfg.out``, holding its lock;
-    ``cfg.agent`` needs its ``agent`` (:func:`a2a_jax.rl.collect.collect_demos` loads it)."""
+    ``cfg.agent`` needs its ``agent`` (:func:`a2a_jax.rl.agent.collect_demos` loads it)."""
     validate(cfg)
     if bool(cfg.agent) != (agent is not None):
         raise ConfigError(f"agent={cfg.agent!r} and the expert agent given ({agent is not None}) disagree: "
-                          "collect an agent's demos with a2a collect (a2a_jax.rl.collect.collect_demos)")
+                          "collect an agent's demos with a2a collect (a2a_jax.rl.agent.collect_demos)")
     root = pathlib.Path(cfg.out)
     if root.is_dir():
         refuse_foreign_folder(root)

@@ -29,9 +29,9 @@ successes, frames), ``complete``, and ``shards``: one entry per shard with its `
 ``task``, ``policy``, ``index``, ``episodes``, ``steps``, ``lengths``, ``first_success``
 (1-based step, -1 never), ``bytes`` and ``sha256``.
 
-Every file is written atomically (:func:`a2a_jax.runs.atomic_file`): to a hidden temp file beside
+Every file is written atomically (:func:`a2a_jax.run_folder.atomic_file`): to a hidden temp file beside
 it whose name is unique to the writer, fsynced, then renamed, so an interrupted writer leaves no
-partial file under a real name. A writer holds the dataset folder's lock (:func:`a2a_jax.runs.output_lock`).
+partial file under a real name. A writer holds the dataset folder's lock (:func:`a2a_jax.run_folder.output_lock`).
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from a2a_jax.errors import UserError
-from a2a_jax.runs import atomic_file
+from a2a_jax.run_folder import atomic_file
 
 FORMAT, VERSION = "a2a-demos", 1
 MANIFEST = "manifest.json"
@@ -123,3 +123,9 @@ def read_manifest(root: str | pathlib.Path) -> dict[str, Any]:
         raise DatasetError(f"{str(path)!r} is format {manifest.get('format')!r} version "
                            f"{manifest.get('version')!r}; this code reads {FORMAT!r} version {VERSION}")
     return manifest
+
+
+def mjx_state(state) -> dict[str, np.ndarray]:
+    """What a shard records of a batched MJX env state (host arrays) at each frame."""
+    d = state.data
+    return {"obs": state.obs, "qpos": d.qpos, "qvel": d.qvel, "mocap_pos": d.mocap_pos, "mocap_quat": d.mocap_quat}

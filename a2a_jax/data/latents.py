@@ -20,7 +20,7 @@ import zipfile
 import numpy as np
 
 from a2a_jax.errors import UserError
-from a2a_jax.runs import atomic_file
+from a2a_jax.run_folder import atomic_file
 
 # Linear preview of SD latents as RGB (a least-squares fit of the VAE decoder's mean colour).
 LATENT_RGB = np.array(

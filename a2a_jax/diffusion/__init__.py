@@ -4,7 +4,7 @@ from a2a_jax.diffusion.loss import diffusion_loss
 from a2a_jax.diffusion.sampling import (
     SamplerConfig,
     add_noise,
-    cfg,
+    classifier_free_guidance,
     continued_denoising,
     ddim_loop,
     ddim_sample,
@@ -32,7 +32,7 @@ __all__ = [
     "ScheduleConfig",
     "add_noise",
     "assert_same_schedule",
-    "cfg",
+    "classifier_free_guidance",
     "continued_denoising",
     "ddim_loop",
     "ddim_sample",

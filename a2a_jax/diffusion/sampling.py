@@ -6,7 +6,7 @@ Conventions (JAX side):
   depends on the shape beyond the leading batch axis, so images or scalars work too.
 * ``eps_fn(x_t, t, cond) -> eps``: ``x_t`` like the latents, ``t`` int32 ``(B,)``, ``cond`` any
   pytree whose leaves are batch-major (leading axis ``B``). It returns ε̂ shaped like ``x_t``.
-* Classifier-free guidance is a wrapper, ``cfg(eps_fn, w, null_cond)``, giving
+* Classifier-free guidance is a wrapper, ``classifier_free_guidance(eps_fn, w, null_cond)``, giving
   ``ε̃ = ε(x, t, ∅) + w · (ε(x, t, c) − ε(x, t, ∅))`` (diffusers' ``guidance_scale``, the paper's α):
   ``w = 1`` is the conditional prediction, ``w = 0`` the unconditional one. ``null_cond(cond)``
   builds the unconditional cond (default: zeros for every leaf). Composition (paper eqs. 2-3)
@@ -151,7 +151,7 @@ def zeros_like_cond(cond: Any) -> Any:
     return jax.tree.map(jnp.zeros_like, cond)
 
 
-def cfg(eps_fn: EpsFn, guidance: float, null_cond: Callable[[Any], Any] | None = None) -> EpsFn:
+def classifier_free_guidance(eps_fn: EpsFn, guidance: float, null_cond: Callable[[Any], Any] | None = None) -> EpsFn:
     """Classifier-free guidance: ``ε_u + guidance · (ε_c − ε_u)``, one batched call of ``eps_fn``.
 
     ``null_cond(cond)`` gives the unconditional cond (default: all leaves zero). Every cond leaf
@@ -253,12 +253,12 @@ def sample(
     jit: bool = True,
 ) -> jax.Array:
     """x_0 from x_T ~ N(0, I) (B, ...) with ``sampler`` (DDIM or LCM): the one sampling entry point.
-    ``sampler.guidance=None`` uses ``eps_fn`` as is; a number wraps it in ``cfg(eps_fn, guidance,
+    ``sampler.guidance=None`` uses ``eps_fn`` as is; a number wraps it in ``classifier_free_guidance(eps_fn, guidance,
     null_cond)``. ``key``: DDIM's noise when ``eta > 0``, LCM's re-noising draws (``noise``
     (num_steps − 1, B, ...) given instead, e.g. a torch generator's, matches diffusers).
     ``jit=False`` for an ``eps_fn`` JAX cannot trace (see ``ddim_loop``); don't wrap that call in ``jax.jit``."""
     if sampler.guidance is not None:
-        eps_fn = cfg(eps_fn, sampler.guidance, null_cond)
+        eps_fn = classifier_free_guidance(eps_fn, sampler.guidance, null_cond)
     if sampler.kind == "lcm":
         return _lcm(eps_fn, schedule, x_T, cond, sampler, key, noise, jit)
     ts, prev = ddim_timesteps(schedule.num_train_timesteps, sampler.num_steps, spacing=sampler.spacing,
@@ -365,7 +365,7 @@ def continued_denoising(
     if not 1 <= num_steps <= noise_level:
         raise ValueError(f"num_steps must be in [1, noise_level={noise_level}], got {num_steps}")
     if guidance is not None:
-        eps_fn = cfg(eps_fn, guidance, null_cond)
+        eps_fn = classifier_free_guidance(eps_fn, guidance, null_cond)
     k_noise, k_sample = jax.random.split(key)
     x_t = add_noise(schedule, x0, jax.random.normal(k_noise, x0.shape, x0.dtype), noise_level)
     ts = np.round(noise_level * np.arange(num_steps, 0, -1) / num_steps).astype(np.int32)

@@ -2,14 +2,16 @@
 env with ``reset(key, n_envs) -> State`` and ``step(State, action (B, A)) -> State``, jitted,
 and one shared :class:`State`.
 
-A suite writes ``reset_one(key) -> State`` and ``step_one(State, action (A,)) -> State`` for a
-single env and ``render``; :class:`BatchedEnv` vmaps and jits them and checks action shapes.
+A suite subclasses :class:`Env`, writing ``reset_one(key) -> State`` and ``step_one(State,
+action (A,)) -> State`` for a single env and ``render``; :class:`Env` vmaps and jits them and checks
+action shapes.
 """
 
 from __future__ import annotations
 
+import abc
 import dataclasses
-from typing import Any, Protocol
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -35,33 +37,33 @@ class State:
     edits: Any = None  # per-env model edits made at reset (MetaWorld's ModelEdits), or None
 
 
-class Env(Protocol):
-    """What every batched env offers (MetaWorldEnv, DmcEnv, PointMassEnv, wrappers)."""
+class Env(abc.ABC):
+    """The base of every batched env (MetaWorldEnv, DmcEnv, PointMassEnv, the wrappers): a suite
+    writes :meth:`reset_one`, :meth:`step_one` and :meth:`render` for a single env and sets
+    ``name``, ``obs_dim``, ``action_dim``, ``max_path_length`` before ``super().__init__()``;
+    :meth:`reset` and :meth:`step` are their vmapped, jitted batch (``step`` also runs inside a
+    caller's jit / scan, where its jit is inlined)."""
 
     name: str
     obs_dim: int
     action_dim: int
     max_path_length: int  # env steps an episode may last
 
-    def reset(self, key: jax.Array, n_envs: int) -> State: ...
-
-    def step(self, state: State, action: jax.Array) -> State:
-        """Jitted batched step."""
-
-    def step_batched(self, state: State, action: jax.Array) -> State:
-        """The same step un-jitted, for use inside a caller's jit / scan."""
-
-    def render(self, state: State, config=None) -> np.ndarray:
-        """uint8 (B, H, W, 3) frames."""
-
-
-class BatchedEnv:
-    """Vmaps and jits a suite's single-env ``reset_one`` / ``step_one``; subclasses set
-    ``name``, ``obs_dim``, ``action_dim``, ``max_path_length`` and call ``super().__init__()``."""
-
     def __init__(self):
-        self.reset = jax.jit(self._reset, static_argnums=1)
-        self.step = jax.jit(self.step_batched)
+        self.reset = jax.jit(self._reset, static_argnums=1)  # (key, n_envs) -> State (B = n_envs)
+        self.step = jax.jit(self._step)  # (State, action (B, A)) -> State
+
+    @abc.abstractmethod
+    def reset_one(self, key: jax.Array) -> State:
+        """One env's initial state (leaves without the env axis)."""
+
+    @abc.abstractmethod
+    def step_one(self, state: State, action: jax.Array) -> State:
+        """One env's step with ``action`` (A,)."""
+
+    @abc.abstractmethod
+    def render(self, state: State, config=None) -> np.ndarray:
+        """uint8 (B, H, W, 3) frames of a batched state."""
 
     def _reset(self, key, n_envs: int) -> State:
         if jax.config.jax_enable_x64:
@@ -71,19 +73,19 @@ class BatchedEnv:
                             "(or unset JAX_ENABLE_X64)")
         return jax.vmap(self.reset_one)(jax.random.split(key, n_envs))
 
-    def default_render_config(self):
-        """The view ``render`` shows without a config (ports.render.RenderConfig's defaults)."""
-        from ports.render import RenderConfig
-
-        return RenderConfig()
-
-    def step_batched(self, state: State, action) -> State:
+    def _step(self, state: State, action) -> State:
         action = jnp.asarray(action, jnp.float32)
         expected = state.obs.shape[:-1] + (self.action_dim,)
         if action.shape != expected:
             raise ValueError(f"{self.name}: action must have shape {expected} (n_envs, {self.action_dim}), "
                              f"got {action.shape}")
         return jax.vmap(self.step_one)(state, action)
+
+    def default_render_config(self):
+        """The view ``render`` shows without a config (ports.render.RenderConfig's defaults)."""
+        from ports.render import RenderConfig
+
+        return RenderConfig()
 
 
 BACKENDS = ("mujoco", "mjx")

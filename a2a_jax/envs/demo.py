@@ -10,7 +10,7 @@ import time
 import jax
 import numpy as np
 
-from a2a_jax.config import load_cli_config, setting
+from a2a_jax.config import setting
 from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
 from a2a_jax.envs.metaworld.rollout import expert_policy, first_success, rollout
 from a2a_jax.envs.names import parse_task
@@ -90,8 +90,3 @@ def run_demo(cfg: DemoConfig) -> np.ndarray:
         print(f"[demo] env {i}: " + (f"success at step {step}" if step > 0 else f"no success in {cfg.steps} steps"))
     print(f"[demo] success {int((first > 0).sum())}/{cfg.n_envs}; video: {cfg.out}")
     return first
-
-
-def cli_demo(overrides: list[str]) -> int:
-    run_demo(load_cli_config(DemoConfig, "demo", overrides))
-    return 0

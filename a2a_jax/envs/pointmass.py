@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from a2a_jax.envs.base import BatchedEnv, State, finite, freeze
+from a2a_jax.envs.base import Env, State, finite, freeze
 
 ARENA = 0.25
 SUCCESS_DISTANCE = 0.03
@@ -48,7 +48,7 @@ class PointMassConfig:
     frame_skip: int = 2
 
 
-class PointMassEnv(BatchedEnv):
+class PointMassEnv(Env):
     name = "pointmass"
     action_dim = 2
     obs_dim = 6

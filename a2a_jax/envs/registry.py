@@ -46,11 +46,8 @@ def rl_tasks() -> list[str]:
     return env_tasks() + ["pointmass"]
 
 
-def cli_tasks(overrides: list[str]) -> int:
-    if overrides:
-        from a2a_jax.config import ConfigError
-
-        raise ConfigError(f"`a2a tasks` takes no options, got {overrides}")
+def task_table() -> str:
+    """What ``a2a tasks`` prints: every task with its domain, split and prompts, and the DMC envs."""
     from a2a_jax.envs.dmc import TASKS as DMC_TASKS
     from a2a_jax.envs.metaworld.tasks import task_names
 
@@ -64,7 +61,5 @@ def cli_tasks(overrides: list[str]) -> int:
         rows.append((p.task + status, p.domain, "*" if p.seen else "", "*" if p.eval else "",
                      p.in_domain, p.animatediff, p.identifier))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    for r in rows:
-        print("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
-    print(f"\nDMC envs (a2a demo task=...): {', '.join(DMC_TASKS)}")
-    return 0
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
+    return "\n".join(lines + ["", f"DMC envs (a2a demo task=...): {', '.join(DMC_TASKS)}"])

@@ -13,10 +13,10 @@ Frames: a clip is ``1 + P`` frames, the real first frame then P generated ones (
 in-domain model's F; the large model's leading observation frame, when it has one, is dropped
 and the real frame put back). ``a2a fvd`` builds the models for each kind's length: free-form 9
 frames (the planner's 1 + 8), continued denoising 16 (paper appendix: "a total frame length of
-16"), the 8-frame in-domain weights run over 15 frames (:func:`a2a_jax.eval.plan.load_method`).
+16"), the 8-frame in-domain weights run over 15 frames (:func:`a2a_jax.eval.plan_success.load_method`).
 
 Models come as :class:`a2a_jax.planning.planner.PlanModel` (score model + how to condition it
-on a frame latent and task names), loaded by :func:`a2a_jax.eval.plan.load_method`.
+on a frame latent and task names), loaded by :func:`a2a_jax.eval.plan_success.load_method`.
 """
 
 from __future__ import annotations

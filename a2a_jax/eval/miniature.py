@@ -46,12 +46,13 @@ from a2a_jax.diffusion.sampling import SamplerConfig
 from a2a_jax.errors import UserError
 from a2a_jax.eval.generate import ContinuedConfig
 from a2a_jax.eval.paired import paired_report
-from a2a_jax.eval.plan import EvalPlanConfig, PlanMethod
+from a2a_jax.eval.plan_success import EvalPlanConfig, PlanMethod
 from a2a_jax.eval.plan_tables import mean_std_cell, sample_std
 from a2a_jax.eval.prior_domain import PriorDomainConfig, prior_domain_report
 from a2a_jax.grid import Cell, GridConfig, run_grid
-from a2a_jax.report import markdown_table
-from a2a_jax.runs import atomic_write_text
+from a2a_jax.run_folder import atomic_write_text
+from a2a_jax.tables import markdown_table
+from a2a_jax.video import pixel_mse
 from ports.render import RenderConfig
 
 # the table's method rows: label -> composition mode (paper Table "Visual Planning on MetaWorld")
@@ -261,8 +262,8 @@ def train_inverse_dynamics(cfg: MiniatureConfig, demos: pathlib.Path, out: pathl
 
 def finetune(cfg: MiniatureConfig, prior, demos: pathlib.Path, out: pathlib.Path) -> None:
     """Direct finetuning: the prior trained ``finetune_steps`` more on the seen tasks' clips (its
-    codec, its captions; :func:`a2a_jax.prior.finetune_prior`), exported to ``prior_finetuned/prior``."""
-    from a2a_jax.prior import finetune_prior, indomain_clips, save_prior
+    codec, its captions; :func:`a2a_jax.train.prior.finetune_prior`), exported to ``prior_finetuned/prior``."""
+    from a2a_jax.train.prior import finetune_prior, indomain_clips, save_prior
 
     clips = indomain_clips(demos, prior, cfg.indomain_clips, tasks=cfg.seen_tasks, seed=1)
     tuned = finetune_prior(prior, clips, out / "prior_finetuned" / "run", steps=cfg.finetune_steps,
@@ -297,7 +298,7 @@ def plan_config(cfg: MiniatureConfig, methods: Sequence[PlanMethod], out: pathli
 def job_plan(cfg: MiniatureConfig, prior: str, mode: str, task: str, log) -> list[dict]:
     """One (method, task) cell of closed-loop planning (``a2a eval-plan``'s): its rollout rows;
     writes its GIF and the GIF's PNG strip."""
-    from a2a_jax.eval.plan import cell_runner
+    from a2a_jax.eval.plan_success import cell_runner
 
     out = pathlib.Path(cfg.out_dir)
     method = plan_method(cfg, prior, mode)
@@ -340,7 +341,7 @@ def reward_models(comp, models: dict, tasks: Sequence[str]) -> dict:
 def method_scores(cfg: MiniatureConfig, method: PlanMethod, demos, small_frames: int, log) -> dict:
     """``{task: {"margin": {str(seed): value}, "continued_mse": {str(seed): value}}}`` of one method."""
     from a2a_jax.eval.generate import VideoGenerator
-    from a2a_jax.eval.plan import load_method
+    from a2a_jax.eval.plan_success import load_method
     from a2a_jax.eval.video_quality import real_clips
     from a2a_jax.rewards.discriminate import Setting, discrimination_grid
     from a2a_jax.rewards.tadpole import TadpoleConfig
@@ -376,10 +377,6 @@ def method_scores(cfg: MiniatureConfig, method: PlanMethod, demos, small_frames:
     return out
 
 
-def pixel_mse(video: np.ndarray, real: np.ndarray) -> float:
-    """Mean squared error (0-1 scale) of uint8 frames 1.. of ``video`` against ``real`` (B, 1 + P, H, W, 3)."""
-    err = (video[:, 1:].astype(np.float32) - real[:, 1:].astype(np.float32)) / 255.0
-    return float(np.mean(err ** 2))
 
 
 def reference_errors(cfg: MiniatureConfig, codec, demos, clip_frames: int) -> dict:
@@ -434,7 +431,7 @@ def untrained_run(cfg, out_dir: str | pathlib.Path) -> pathlib.Path:
     its random initialisation: a prior of the right shapes for tests and benchmarks (it plans noise)."""
     import yaml
 
-    from a2a_jax.runs import Checkpoints
+    from a2a_jax.checkpoints import Checkpoints
     from a2a_jax.train.indomain import indomain_model, init_key, init_state
 
     run = pathlib.Path(out_dir)
@@ -449,7 +446,7 @@ def untrained_run(cfg, out_dir: str | pathlib.Path) -> pathlib.Path:
 
 def resolve_prior(cfg: MiniatureConfig):
     """``(folder, Prior)`` of ``cfg.prior`` (the shipped prior when empty); UserError when unusable."""
-    from a2a_jax.prior import DEFAULT_PRIOR, load_prior
+    from a2a_jax.train.prior import DEFAULT_PRIOR, load_prior
 
     path = str(cfg.prior or DEFAULT_PRIOR)
     prior = load_prior(path)
@@ -481,7 +478,7 @@ def stage_settings(cfg: MiniatureConfig, prior_path: str, prior, out: pathlib.Pa
     """What each stage folder under ``out`` depends on, by content: ``{folder: settings}``; a folder
     made otherwise is refused. The in-domain model depends on the prior's codec only, the
     finetuned prior and the evaluation on its weights (their sha256)."""
-    from a2a_jax.prior import prior_digest
+    from a2a_jax.train.prior import prior_digest
 
     demos = {"tasks": cfg.tasks, "render": to_dict(cfg.render), "demos": to_dict(cfg.demos)}
     seen = {**demos, "seen": cfg.seen_tasks}
@@ -501,7 +498,7 @@ def job_demos(cfg: MiniatureConfig, log) -> None:
 
 
 def job_indomain(cfg: MiniatureConfig, prior: str, log) -> None:
-    from a2a_jax.prior import load_prior
+    from a2a_jax.train.prior import load_prior
 
     out = pathlib.Path(cfg.out_dir)
     train_indomain(cfg, out / "demos", out, load_prior(prior).codec)
@@ -513,7 +510,7 @@ def job_idm(cfg: MiniatureConfig, log) -> None:
 
 
 def job_finetune(cfg: MiniatureConfig, prior: str, log) -> None:
-    from a2a_jax.prior import load_prior
+    from a2a_jax.train.prior import load_prior
 
     out = pathlib.Path(cfg.out_dir)
     finetune(cfg, load_prior(prior), out / "demos", out)
@@ -550,7 +547,7 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     """Every stage (module docstring) as one grid of cells over ``cfg.ray``'s workers
     (:mod:`a2a_jax.grid`); prints and returns ``{"plan": table, "scores": ..., "markdown": str}``."""
     from a2a_jax.data.loaders import Demos
-    from a2a_jax.eval.plan import release_cell_runner, resumed_cells
+    from a2a_jax.eval.plan_success import release_cell_runner, resumed_cells
     from a2a_jax.eval.plan_tables import aggregate, grid_order, markdown, merge_rows, write_rows, write_tables
 
     validate(cfg)

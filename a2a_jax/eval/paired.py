@@ -1,7 +1,7 @@
 """Paired comparisons of planning methods and the miniature's verdict on the paper's claim.
 
 ``a2a eval-plan`` runs every method on the same initial states: rollout ``r`` of seed ``s`` of a
-task starts from ``reset_key(s, task)`` for every method (:func:`a2a_jax.eval.plan.reset_seeds`).
+task starts from ``reset_key(s, task)`` for every method (:func:`a2a_jax.eval.plan_success.reset_seeds`).
 So the rollouts of two methods pair up by (task, seed, rollout), and a difference of success
 rates is measured on pairs:
 
@@ -10,7 +10,7 @@ rates is measured on pairs:
 * **95% interval**: the 2.5 / 97.5 percentiles of that difference over ``BOOTSTRAP`` resamples
   of the pairs with replacement (a fixed generator: the same rows give the same interval);
 * **McNemar p**: the two-sided exact McNemar test of the pairs
-  (:func:`a2a_jax.report.paired_success_p`).
+  (:func:`paired_success_p`).
 
 **Verdict** (:func:`verdict`), from IPA − in-domain only on the unseen tasks (the paper's claim:
 adapting the internet prior with inverse probabilistic adaptation generalises to tasks the
@@ -35,10 +35,21 @@ from typing import Sequence
 
 import numpy as np
 
-from a2a_jax.report import markdown_table, paired_success_p
+from a2a_jax.tables import markdown_table
 
 BOOTSTRAP = 10_000
 MIN_EFFECT = 10.0  # percentage points: the smallest improvement the verdict cares about
+
+
+def paired_success_p(a: np.ndarray, b: np.ndarray) -> float:
+    """Two-sided exact McNemar p of paired successes ``a``, ``b`` (bool (N,), episode i of both from
+    the same initial state): of the pairs where exactly one succeeds, the count ``a`` wins is
+    Binomial(n, 1/2) when neither is better. 1.0 without such pairs."""
+    from scipy.stats import binomtest
+
+    a, b = np.asarray(a, bool), np.asarray(b, bool)
+    only_a, only_b = int((a & ~b).sum()), int((~a & b).sum())
+    return 1.0 if only_a + only_b == 0 else float(binomtest(only_a, only_a + only_b, 0.5).pvalue)
 
 
 def pairs(rows: Sequence[dict], method: str, base: str, tasks: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:

@@ -21,8 +21,8 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from a2a_jax.report import markdown_table
-from a2a_jax.runs import atomic_write_text
+from a2a_jax.run_folder import atomic_write_text
+from a2a_jax.tables import markdown_table
 
 ROW_KEYS = ("method", "task", "seen", "seed", "rollout", "success", "steps")
 

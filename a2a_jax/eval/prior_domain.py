@@ -39,8 +39,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from a2a_jax.config import ConfigError, load_config, setting, to_dict
-from a2a_jax.report import markdown_table
-from a2a_jax.runs import atomic_write_text
+from a2a_jax.run_folder import atomic_write_text
+from a2a_jax.tables import markdown_table
 from ports.corpus_views import ViewsConfig
 
 COLUMNS = ("prior", "wrong caption", "no motion", "codec floor")
@@ -97,8 +97,8 @@ def domain_errors(prior, root: str | pathlib.Path, cfg: PriorDomainConfig) -> di
     clips per task of the dataset at ``root``."""
     from a2a_jax.data.loaders import Demos, clip_frame_indices
     from a2a_jax.diffusion.sampling import continued_denoising
-    from a2a_jax.eval.miniature import pixel_mse
     from a2a_jax.prompts import corpus_captions
+    from a2a_jax.video import pixel_mse
 
     score, codec = prior.score_model, prior.codec
 
@@ -176,8 +176,8 @@ def prior_domain_report(cfg: PriorDomainConfig, prior_path: str, prior, out: pat
     (kept in ``out/errors.json`` while the prior and ``cfg`` are the same) and returns the
     markdown: the section title, one table per dataset, the verdict line."""
     from a2a_jax.data.collect import collect
-    from a2a_jax.prior import prior_digest
     from a2a_jax.prompts import seen_tasks
+    from a2a_jax.train.prior import prior_digest
 
     settings = json.loads(json.dumps({"config": to_dict(cfg), "prior": prior_digest(prior_path),
                                       "columns": COLUMNS + MOTION}))

@@ -11,10 +11,9 @@ from typing import Sequence
 import numpy as np
 
 from a2a_jax.composition import MODE_TABLE
-from a2a_jax.config import load_cli_config
 from a2a_jax.envs.names import parse_task
 from a2a_jax.eval.plan_tables import mean_std_cell, sample_std
-from a2a_jax.report import markdown_table
+from a2a_jax.tables import markdown_table
 
 METHOD_NAMES = {"ground_truth": "Ground-Truth Reward", **{m.name: m.label for m in MODE_TABLE}}
 
@@ -39,11 +38,3 @@ def results_table(results: Sequence[dict]) -> str:
         rows.append([METHOD_NAMES.get(m, m)] + [_cell(cell(m, t, "success_rate")) for t in tasks]
                     + [f"{np.mean(means):.1f}"])
     return markdown_table(rows)
-
-
-def cli_supervise(overrides: Sequence[str]) -> int:
-    """``a2a supervise [config=NAME_OR_PATH] [key=value ...]`` (default config: tdmpc_metaworld); prints the table."""
-    from a2a_jax.rl.supervise import SuperviseConfig, supervise
-
-    print(results_table(supervise(load_cli_config(SuperviseConfig, "tdmpc_metaworld", overrides))))
-    return 0

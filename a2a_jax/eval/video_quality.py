@@ -9,7 +9,7 @@ over the set's tasks, as the in-domain trainer samples clips: ``a2a_jax.data.loa
 continued denoising (16, the paper's). Every method then makes one video per real clip, with
 that clip's first frame and task prompt: free-form (x_T pure noise) and continued denoising
 (the clip noised to ``continued.noise_level``); FVD compares each generated set with the real
-one of the same length (I3D Kinetics-400 logits, :mod:`a2a_jax.eval.i3d`, Fréchet distance in
+one of the same length (I3D Kinetics-400 logits, :mod:`a2a_jax.models.i3d`, Fréchet distance in
 float64).
 
 Outputs under ``out_dir``: ``fvd.{json,csv,md}`` (one table per generation kind, rows Seen /
@@ -36,18 +36,18 @@ from typing import Callable, Sequence
 import jax
 import numpy as np
 
-from a2a_jax.config import ConfigError, load_cli_config, setting, to_dict
+from a2a_jax.config import ConfigError, setting, to_dict
 from a2a_jax.diffusion.sampling import SamplerConfig
 from a2a_jax.envs.metaworld.tasks import task_names
 from a2a_jax.errors import MissingFileError
 from a2a_jax.eval.fvd import fvd_from_features
 from a2a_jax.eval.generate import ContinuedConfig, VideoGenerator
-from a2a_jax.eval.i3d import I3D, MIN_FRAMES, I3DConfig, extract_features, feature_fn, init_i3d_params
-from a2a_jax.eval.plan import PlanMethod, has_checkpoint, large_missing, load_method
+from a2a_jax.eval.plan_success import PlanMethod, has_checkpoint, large_missing, load_method
+from a2a_jax.models.i3d import I3D, MIN_FRAMES, I3DConfig, extract_features, feature_fn, init_i3d_params
+from a2a_jax.pretrained import check_overrides
 from a2a_jax.progress import Progress
 from a2a_jax.prompts import prompt_table
-from a2a_jax.report import markdown_table
-from a2a_jax.stacks import check_overrides
+from a2a_jax.tables import markdown_table
 
 SEEN = tuple(t for t, p in prompt_table().items() if p.domain == "metaworld" and p.seen)
 UNSEEN = tuple(t for t, p in prompt_table().items() if p.domain == "metaworld" and not p.seen)
@@ -307,18 +307,8 @@ def run_fvd(cfg: FvdConfig, log: Callable[[str], None] = print) -> dict:
 
 def _models(cfg: FvdConfig, method: PlanMethod, frames: int):
     """(small, large, codec) of a method generating ``frames`` frames, loaded as eval-plan loads them."""
-    from a2a_jax.eval.plan import EvalPlanConfig
+    from a2a_jax.eval.plan_success import EvalPlanConfig
 
     plan_cfg = EvalPlanConfig(methods=(method,), codec=cfg.codec, large_overrides=cfg.large_overrides)
     models = load_method(plan_cfg, method, frames=frames)
     return models.get("small"), models.get("large"), models["codec"]
-
-
-def cli_fvd(overrides: Sequence[str]) -> int:
-    """``a2a fvd [config=NAME_OR_PATH] [key=value ...]`` (default config: fvd)."""
-    from a2a_jax.runs import output_lock
-
-    cfg = load_cli_config(FvdConfig, "fvd", overrides)
-    with output_lock(cfg.out_dir):
-        run_fvd(cfg)
-    return 0

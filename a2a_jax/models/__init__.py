@@ -1,4 +1,6 @@
-"""Flax models: the in-domain latent video UNet."""
+"""Flax models, every network of the system: the in-domain latent video UNet (here; also the stand-in
+prior's network), the inverse dynamics model (:mod:`.idm`), TD-MPC's TOLD (:mod:`.told`) and I3D
+(:mod:`.i3d`, FVD's features)."""
 
 from a2a_jax.models.indomain_unet import (
     IndomainUNet,

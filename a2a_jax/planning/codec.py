@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-CODECS = ("standin", "animatediff", "prior")  # prior: the stand-in prior's (a2a_jax.prior.prior_codec)
+CODECS = ("standin", "animatediff", "prior")  # prior: the stand-in prior's (a2a_jax.train.prior.prior_codec)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -11,7 +11,7 @@ so step ``s``'s batch depends on ``s`` alone and a resumed run equals an uninter
 With the default conv encoder, encoder and head train together on the frames; with the frozen
 VC-1 encoder every frame is embedded once up front and only the head trains.
 
-Outputs under ``out_dir`` (locked for the run; the machinery of :mod:`a2a_jax.runs`):
+Outputs under ``out_dir`` (locked for the run; :mod:`a2a_jax.run_folder`, :mod:`a2a_jax.checkpoints`, :mod:`a2a_jax.train_loop`):
 ``config.yaml``, ``checkpoints/<step>`` (orbax, atomic, with its sha256 in ``checksums.json``),
 ``metrics.csv`` / ``metrics.jsonl`` (step, loss, grad_norm, steps_per_s). ``resume=true``
 continues from the newest checkpoint that verifies; a non-finite loss stops the run naming the step.
@@ -22,7 +22,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import pathlib
-from typing import Any, Sequence
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -30,9 +30,11 @@ import numpy as np
 import optax
 from flax import struct
 
-from a2a_jax.config import ConfigError, load_cli_config, setting
-from a2a_jax.planning.idm import IDMConfig, InverseDynamics, init_idm, load_frozen_encoder
-from a2a_jax.runs import Checkpoints, Hooks, LoadedRun, RunKind, StepLog, init_key, output_lock, resume, train_loop
+from a2a_jax.checkpoints import Checkpoints, LoadedRun, RunKind, resume
+from a2a_jax.config import ConfigError, setting
+from a2a_jax.models.idm import IDMConfig, InverseDynamics, init_idm, load_frozen_encoder
+from a2a_jax.run_folder import output_lock
+from a2a_jax.train_loop import Hooks, StepLog, init_key, train_loop
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,7 +64,7 @@ class IDMTrainConfig:
     keep_checkpoints: int = setting(2, min=1)  # newest checkpoints kept
 
 
-# the fields that change what step s computes (the resume rule of a2a_jax.runs)
+# the fields that change what step s computes (the resume rule of a2a_jax.checkpoints)
 RESUME_MUST_MATCH = ("model", "data", "batch_size", "lr", "weight_decay", "grad_clip", "seed")
 
 
@@ -229,7 +231,7 @@ def idm_model(cfg: IDMTrainConfig) -> InverseDynamics:
     return InverseDynamics(cfg.model)
 
 
-# a run of this trainer for a2a_jax.runs.load_run (its parameters with the encoder: idm_params)
+# a run of this trainer for a2a_jax.checkpoints.load_run (its parameters with the encoder: idm_params)
 IDM_RUN = RunKind(IDMTrainConfig, idm_model, _abstract_state, "train-idm")
 
 
@@ -259,9 +261,3 @@ def untrained_idm(cfg: IDMTrainConfig) -> pathlib.Path:
 def idm_action_fn(model: InverseDynamics, params):
     """Jitted ``(frame, next_frame) uint8 (B, H, W, 3) -> action (B, 4)`` clipped to [-1, 1]."""
     return jax.jit(lambda f0, f1: jnp.clip(model.apply({"params": params}, f0, f1), -1.0, 1.0))
-
-
-def cli_train_idm(overrides: Sequence[str]) -> int:
-    """``a2a train-idm [config=NAME_OR_PATH] [key=value ...]`` (default config: idm)."""
-    train_idm(load_cli_config(IDMTrainConfig, "idm", overrides))
-    return 0

@@ -21,11 +21,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from a2a_jax.config import load_cli_config, setting
+from a2a_jax.config import setting
 from a2a_jax.envs.registry import env_tasks
-from a2a_jax.report import markdown_table
 from a2a_jax.rewards.source import RewardConfig
 from a2a_jax.rewards.tadpole import RewardModel, TadpoleConfig, episode_noise, tadpole_rewards, window_ends
+from a2a_jax.tables import markdown_table
 
 
 @dataclasses.dataclass(frozen=True)
@@ -149,13 +149,3 @@ def discriminate(cfg: DiscriminateConfig, source=None) -> list[dict]:
     print(table)
     print(f"[discriminate] {sum(r['margin'] > 0 for r in rows)}/{len(rows)} settings rank the expert first; table: {out}")
     return rows
-
-
-def cli_discriminate(overrides: Sequence[str]) -> int:
-    """``a2a discriminate [config=NAME_OR_PATH] [key=value ...]`` (default config: discriminate)."""
-    from a2a_jax.runs import output_lock
-
-    cfg = load_cli_config(DiscriminateConfig, "discriminate", overrides)
-    with output_lock(pathlib.Path(cfg.out).parent):  # the folder of the table it writes
-        discriminate(cfg)
-    return 0

@@ -23,8 +23,8 @@ from jax.sharding import Mesh
 from a2a_jax.composition import CompositionConfig
 from a2a_jax.config import ConfigError, setting
 from a2a_jax.parallel import device_mesh, map_shards
+from a2a_jax.pretrained import AnimateDiffConfig
 from a2a_jax.rewards.tadpole import RewardModel, TadpoleConfig
-from a2a_jax.stacks import AnimateDiffConfig
 
 REWARD_SOURCES = ("ground_truth", "tadpole")
 # γ of the reward per (large model family, mode), the official supervision runs
@@ -51,7 +51,7 @@ class RewardConfig:
     indomain_dir: str = ""  # `a2a train-indomain` run (modes indomain / pa / ipa)
     indomain_text: str = ""  # .npz (prompts, text_emb) holding the in-domain prompt; "" = the run's cache
     # the large model: its fields over the AnimateDiff stack, or one name (animatelcm, paper/large/finetuned,
-    # a YAML file: a2a_jax.stacks.resolve_large); its controlnet is not used (the official reward calls the UNet alone)
+    # a YAML file: a2a_jax.pretrained.resolve_large); its controlnet is not used (the official reward calls the UNet alone)
     large: AnimateDiffConfig = AnimateDiffConfig()
     prompt: str = ""  # AnimateDiff prompt; "" = the prompt table's (configs/prompts.yaml)
     frames: FrameConfig = FrameConfig()
@@ -60,7 +60,7 @@ class RewardConfig:
         if self.source not in REWARD_SOURCES:
             raise ConfigError(f"unknown reward source {self.source!r}; expected one of {REWARD_SOURCES}")
         if not isinstance(self.large, AnimateDiffConfig):
-            raise TypeError(f"RewardConfig.large must be an a2a_jax.stacks.AnimateDiffConfig, got {self.large!r}")
+            raise TypeError(f"RewardConfig.large must be an a2a_jax.pretrained.AnimateDiffConfig, got {self.large!r}")
 
     @property
     def method(self) -> str:
@@ -116,11 +116,11 @@ def reward_source_from_config(cfg: RewardConfig, task: str, mesh: Mesh | None = 
     window) as one torch replica per device of ``mesh`` (default: one device). The SD VAE of the
     large model encodes frames (posterior mean), each device's frames by its replica; in-domain-only
     runs load it from ``large`` too (the in-domain model lives on SD latents)."""
+    from a2a_jax.checkpoints import load_run
     from a2a_jax.composition import indomain_score_model, sharded_score_model
     from a2a_jax.diffusion.schedule import schedule_from_config
     from a2a_jax.prompts import prompts_for
     from a2a_jax.rewards.tadpole import composed_reward_model
-    from a2a_jax.runs import load_run
     from a2a_jax.train.indomain import INDOMAIN_RUN
     from ports import animatediff as ad_port
 

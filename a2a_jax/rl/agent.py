@@ -1,5 +1,5 @@
 """A trained TD-MPC agent, loaded from an ``a2a supervise`` run, as a batched policy (the agent
-source of ``a2a collect``).
+source of ``a2a collect``: :func:`agent_expert`, :func:`collect_demos`).
 
 A run directory is ``<out_dir>/<task>/<method>/seed_<k>`` (:mod:`a2a_jax.rl.supervise`): the
 run's ``config.yaml`` and ``checkpoints/<agent step>``. :func:`load_agent` restores only the
@@ -26,12 +26,14 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
+from a2a_jax.checkpoints import CheckpointError, Checkpoints
 from a2a_jax.config import ConfigError
+from a2a_jax.data.collect import AgentExpert, CollectConfig, EpisodeSource, ShardReport, collect, validate
 from a2a_jax.envs.base import BackendConfig
 from a2a_jax.envs.registry import make_task_env
+from a2a_jax.envs.wrappers import action_repeat
 from a2a_jax.errors import MissingFileError
 from a2a_jax.rl import tdmpc
-from a2a_jax.runs import CheckpointError, Checkpoints
 
 
 @dataclasses.dataclass(frozen=True)
@@ -137,3 +139,23 @@ def planner_policy(told: tdmpc.TOLD, step: int) -> Callable:
 def planner_carry(agent: TrainedAgent, n_envs: int):
     """The carry of :func:`planner_policy` at an episode start: the agent's params, a zero mean."""
     return agent.params, jnp.zeros((n_envs, agent.told.cfg.horizon, agent.told.action_dim)), jnp.bool_(True)
+
+
+def agent_expert(cfg: CollectConfig) -> AgentExpert:
+    """The TD-MPC agent of ``cfg.agent`` (its checkpoint ``cfg.agent_step``, default the newest) as
+    the expert of ``cfg.tasks[0]``, checked against ``cfg``."""
+    agent = load_agent(cfg.agent, cfg.tasks[0], cfg.agent_step)
+    if agent.action_repeat != cfg.action_repeat:
+        raise ConfigError(f"action_repeat {cfg.action_repeat} differs from agent {cfg.agent!r}'s "
+                          f"({agent.action_repeat}: it acts every {agent.action_repeat} env steps); set "
+                          f"action_repeat={agent.action_repeat}")
+    env = action_repeat(make_task_env(cfg.tasks[0], agent.physics), cfg.action_repeat)
+    source = EpisodeSource(env, planner_policy(agent.told, agent.step), planner_carry(agent, cfg.batch_size))
+    return AgentExpert(agent.task, agent.step, source, agent.physics)
+
+
+def collect_demos(cfg: CollectConfig, log: Callable[[str], None] = print) -> list[ShardReport]:
+    """:func:`a2a_jax.data.collect.collect` of ``cfg``, its expert the agent ``cfg.agent`` names (if any,
+    loaded once ``cfg`` is valid)."""
+    validate(cfg)
+    return collect(cfg, log, agent_expert(cfg) if cfg.agent else None)

@@ -23,7 +23,7 @@ optimizer states, replay buffer, progress; ``ckpt_every`` rounds), ``metrics.jso
 round; rows past the restored checkpoint are dropped on resume), ``eval.jsonl``,
 ``rollout_<step>.gif``, ``result.json``. ``resume=true`` continues a killed run bit-exactly from
 the newest checkpoint that verifies: every random draw of round r comes from ``fold_in(seed, r)``.
-A run holds its folder's lock (:mod:`a2a_jax.runs`, which also gives the resume rule and the NaN stop).
+A run holds its folder's lock (:mod:`a2a_jax.run_folder`; the resume rule: :mod:`a2a_jax.checkpoints`; the NaN stop: :mod:`a2a_jax.train_loop`).
 
 ``devices=N`` (0: all) runs data parallel on N devices (:mod:`a2a_jax.parallel`): the envs of a
 round and of an evaluation are split over them, TD-MPC plans each device's envs there, TADPoLe
@@ -47,6 +47,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh
 
+from a2a_jax.checkpoints import Checkpoints, resume
 from a2a_jax.config import ConfigError, setting
 from a2a_jax.envs.base import BackendConfig, first_env, physics_backend
 from a2a_jax.envs.names import parse_task
@@ -58,16 +59,8 @@ from a2a_jax.progress import Progress
 from a2a_jax.rewards.source import RewardConfig, RewardSource, frame_render_config, reward_source_from_config
 from a2a_jax.rewards.tadpole import episode_rewards, resolve_noise_level
 from a2a_jax.rl import tdmpc
-from a2a_jax.runs import (
-    Checkpoints,
-    Hooks,
-    atomic_write_text,
-    jsonl_append,
-    jsonl_keep,
-    output_lock,
-    resume,
-    train_loop,
-)
+from a2a_jax.run_folder import atomic_write_text, jsonl_append, jsonl_keep, output_lock
+from a2a_jax.train_loop import Hooks, train_loop
 
 
 @dataclasses.dataclass(frozen=True)
@@ -204,7 +197,7 @@ def _frame_fn(env, source: RewardSource | None, cfg: SuperviseConfig):
     return lambda state: source.encode(env.render(state, render_cfg))
 
 
-# the fields that change what round r computes (the resume rule of a2a_jax.runs)
+# the fields that change what round r computes (the resume rule of a2a_jax.checkpoints)
 RESUME_MUST_MATCH = ("tdmpc", "reward", "physics", "n_envs", "episode_length", "action_repeat", "max_buffer_size", "train_steps")
 
 

@@ -16,7 +16,7 @@ EMA of the parameters (decay 0.99) updated every 10 steps, after ema_pytorch's w
 the first 100 steps, then a decay ramping up to 0.99). ``precision=bfloat16`` computes in
 bf16 with float32 parameters, norms, softmax and loss.
 
-Outputs under ``out_dir`` (locked for the run; the machinery of :mod:`a2a_jax.runs`):
+Outputs under ``out_dir`` (locked for the run; :mod:`a2a_jax.run_folder`, :mod:`a2a_jax.checkpoints`, :mod:`a2a_jax.train_loop`):
 ``config.yaml``; ``checkpoints/<step>`` (orbax, atomic, with its sha256 in ``checksums.json``); ``metrics.csv`` and ``metrics.jsonl``
 (step, loss, grad_norm, steps_per_s); TensorBoard events in ``tb/`` when ``tensorboardX`` is
 importable; ``samples/step_XXXXXXX.gif`` (EMA model, DDIM with guidance; ground truth left, sample
@@ -32,7 +32,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import pathlib
-from typing import Any, Sequence
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -41,7 +41,8 @@ import optax
 from flax import struct
 from jax.sharding import NamedSharding
 
-from a2a_jax.config import ConfigError, load_cli_config, setting
+from a2a_jax.checkpoints import Checkpoints, RunKind, resume
+from a2a_jax.config import ConfigError, setting
 from a2a_jax.data.latents import LATENT_RGB, LatentClips, load_latent_cache, save_latent_cache, synthetic_clips
 from a2a_jax.diffusion.loss import denoising_loss, draw_noise
 from a2a_jax.diffusion.sampling import SamplerConfig, sample
@@ -57,7 +58,8 @@ from a2a_jax.models.indomain_unet import (
     param_count,
 )
 from a2a_jax.parallel import batch_sharding, check_divisible, device_mesh, replicate
-from a2a_jax.runs import Checkpoints, Hooks, RunKind, StepLog, init_key, output_lock, resume, train_loop
+from a2a_jax.run_folder import output_lock
+from a2a_jax.train_loop import Hooks, StepLog, init_key, train_loop
 
 PRECISIONS = {"float32": jnp.float32, "bfloat16": jnp.bfloat16}
 
@@ -84,7 +86,7 @@ class DataConfig:
     cache: str = ""  # demos only: the latent cache to build / reuse; "" = <out_dir>/latents.npz
     clips: int = 1024  # demos only: clips encoded into the cache
     codec: str = "standin"  # demos only: frames -> latents, "standin" | "animatediff" (the VAE of `animatediff`)
-    animatediff: str = ""  # demos + codec animatediff: the large model whose VAE encodes (a2a_jax.stacks.resolve_large name)
+    animatediff: str = ""  # demos + codec animatediff: the large model whose VAE encodes (a2a_jax.pretrained.resolve_large name)
     success_only: bool = True  # demos only: clips of successful episodes
 
 
@@ -112,7 +114,7 @@ class IndomainTrainConfig:
     num_samples: int = setting(2, min=0)  # clips sampled into each GIF
 
 
-# the fields that change what step s computes (the resume rule of a2a_jax.runs)
+# the fields that change what step s computes (the resume rule of a2a_jax.checkpoints)
 RESUME_MUST_MATCH = ("model", "schedule", "optim", "batch_size", "text_drop_prob", "min_snr_gamma", "seed", "precision")
 
 
@@ -170,7 +172,7 @@ def demos_cache(cfg: IndomainTrainConfig) -> LatentClips:
         if not d.animatediff:
             raise ConfigError("data.codec=animatediff needs data.animatediff= a large model (its VAE encodes)")
         from a2a_jax.planning.codec import animatediff_codec
-        from a2a_jax.stacks import resolve_large
+        from a2a_jax.pretrained import resolve_large
         from ports.animatediff import load_animatediff
 
         codec = animatediff_codec(load_animatediff(resolve_large(d.animatediff)))
@@ -390,11 +392,5 @@ def _abstract_state(cfg: IndomainTrainConfig, model: IndomainUNet) -> TrainState
                                              text_len=cfg.data.synthetic_text_len))
 
 
-# a run of this trainer for a2a_jax.runs.load_run: its ``state.ema_params`` sample, ``state.params`` are the online weights
+# a run of this trainer for a2a_jax.checkpoints.load_run: its ``state.ema_params`` sample, ``state.params`` are the online weights
 INDOMAIN_RUN = RunKind(IndomainTrainConfig, indomain_model, _abstract_state, "train-indomain")
-
-
-def cli_train_indomain(overrides: Sequence[str]) -> int:
-    """``a2a train-indomain [config=NAME_OR_PATH] [key=value ...]`` (default config: indomain)."""
-    train(load_cli_config(IndomainTrainConfig, "indomain", overrides))
-    return 0

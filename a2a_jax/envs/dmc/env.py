@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from a2a_jax.envs.base import BackendConfig, BatchedEnv, State, finite, freeze, physics_backend
+from a2a_jax.envs.base import BackendConfig, Env, State, finite, freeze, physics_backend
 from a2a_jax.envs.dmc import check_task, tasks
 from a2a_jax.envs.dmc import reset as reset_lib
 from ports.dmc_mjx import ConvertOptions
@@ -53,7 +53,7 @@ class DmcConfig:
     reset_candidates: int = 16  # humanoid: poses drawn at once for the contact-free rejection
 
 
-class DmcEnv(BatchedEnv):
+class DmcEnv(Env):
     """One DMC task, batched (``State.info`` holds the reward factors, ``success`` stays
     False; ``sim`` is the backend's physics, ``mj_model`` its model). Build with :func:`make_env`."""
 
@@ -213,7 +213,7 @@ def rollout(env: DmcEnv, policy, state: State, key, steps: int):
     """``steps`` env steps of ``policy(state, key) -> action (B, nu)`` (fresh key each step) as
     one ``lax.scan``; returns ``(final_state, {"qpos": (T, B, nq), "reward": (T, B)})``."""
     def body(s, k):
-        s = env.step_batched(s, policy(s, k))
+        s = env.step(s, policy(s, k))
         return s, (s.data.qpos, s.reward)
 
     final, (qpos, reward) = jax.lax.scan(body, state, jax.random.split(key, steps))

@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 
 from a2a_jax.config import setting
-from a2a_jax.envs.base import BatchedEnv, State, finite, freeze, physics_backend
+from a2a_jax.envs.base import Env, State, finite, freeze, physics_backend
 from a2a_jax.envs.metaworld.sim import Sim
 from a2a_jax.envs.metaworld.task import INFO_KEYS, Task
 from a2a_jax.envs.metaworld.tasks import get_task
@@ -54,7 +54,7 @@ class MetaWorldConfig:
     max_path_length: int | None = None  # None: metaworld's (500)
 
 
-class MetaWorldEnv(BatchedEnv):
+class MetaWorldEnv(Env):
     """One MetaWorld task, batched (:class:`a2a_jax.envs.base.Env`; ``State.edits`` holds the
     per-env :class:`ModelEdits`, ``State.info`` MetaWorld's info keys). Build with :func:`make_env`."""
 

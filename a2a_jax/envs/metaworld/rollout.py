@@ -23,7 +23,7 @@ def expert_policy(task: str) -> Callable[[State], jax.Array]:
 @functools.partial(jax.jit, static_argnums=(0, 1, 3))
 def _scan(env: MetaWorldEnv, policy, state: State, steps: int):
     def body(s, _):
-        s = env.step_batched(s, policy(s))
+        s = env.step(s, policy(s))
         return s, (s.data.qpos, s.data.mocap_pos, s.success, s.reward)
 
     return jax.lax.scan(body, state, None, length=steps)

@@ -3,7 +3,7 @@
 # MetaWorld tasks), methods x seen/unseen; free-form videos of 9 frames, continued denoising of 16.
 # Real clips: a demos dataset (a2a collect config=collect_fvd) holding all 14 tasks. I3D: a local
 # Kinetics-400 checkpoint (pytorch-i3d rgb_imagenet.pt or StyleGAN-V i3d_torchscript.pt); nothing is
-# downloaded. `large`: the AnimateDiff stack (a2a_jax/stacks.py, checkpoints/<public repo>); finetune
+# downloaded. `large`: the AnimateDiff stack (a2a_jax/pretrained.py, checkpoints/<public repo>); finetune
 # and dreambooth put runs/finetune/motion_adapter, runs/dreambooth/lora on it (configs/paper/large/).
 # Memory: 1,000 clips of 16 x 512^2 frames are 12.6 GB of host RAM per set.
 methods:

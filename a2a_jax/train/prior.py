@@ -24,7 +24,7 @@ The pieces (what a caller needs):
 
 Use::
 
-    from a2a_jax.prior import load_prior
+    from a2a_jax.train.prior import load_prior
     prior = load_prior()                       # the shipped checkpoint (a2a_jax/assets/prior)
     large = prior.score_model                  # composition.ScoreModel, jittable, 8 frames, 16x16
     z0 = prior.codec.encode(frames[:, None])[:, 0]                   # uint8 (B, 64, 64, 3) -> (B, 16, 16, 4)
@@ -57,13 +57,13 @@ import numpy as np
 import yaml
 from flax import serialization
 
+from a2a_jax.checkpoints import Checkpoints, load_run
 from a2a_jax.composition import ScoreModel, indomain_score_model
-from a2a_jax.config import ConfigError, from_dict, load_cli_config, to_dict
+from a2a_jax.config import ConfigError, from_dict, to_dict
 from a2a_jax.diffusion.schedule import ScheduleConfig, schedule_from_config
 from a2a_jax.errors import UserError
 from a2a_jax.models.indomain_unet import IndomainUNet, IndomainUNetConfig, init_params
 from a2a_jax.planning.codec import FrameCodec, latent_cache_from_demos, standin_codec, standin_text
-from a2a_jax.runs import Checkpoints, load_run
 from a2a_jax.train.indomain import (
     IndomainTrainConfig,
     LatentClips,
@@ -180,7 +180,7 @@ def load_prior(path: str | pathlib.Path = DEFAULT_PRIOR) -> Prior:
     for name in (CONFIG_FILE, PARAMS_FILE):
         if not (path / name).is_file():
             raise UserError(f"prior folder {str(path)!r} has no {name}; point at a folder written by "
-                            "a2a train-prior (or a2a_jax.prior.save_prior)")
+                            "a2a train-prior (or a2a_jax.train.prior.save_prior)")
     meta = yaml.safe_load((path / CONFIG_FILE).read_text()) or {}
     if "config" not in meta:
         raise UserError(f"{path / CONFIG_FILE} has no 'config'; rewrite the folder with a2a train-prior")
@@ -300,7 +300,7 @@ Trained by
     a2a train-prior{overrides}
 
 on the corpus `outputs/corpus` ({episodes} episodes of {tasks} tasks); step {step}. `metrics.csv` is
-its training log (step, loss, grad_norm, steps_per_s). Load it with `a2a_jax.prior.load_prior()`.
+its training log (step, loss, grad_norm, steps_per_s). Load it with `a2a_jax.train.prior.load_prior()`.
 """
 
 
@@ -388,9 +388,3 @@ def indomain_clips(demos: str | pathlib.Path, prior: Prior, clips: int, *, tasks
     return latent_cache_from_demos(str(demos), prior.codec, frames=c.model.frames, clips=clips, text_len=c.text_len,
                                    text_dim=c.model.text_dim, tasks=tasks, seed=seed, prompt_key="animatediff",
                                    text_fn=lambda p: prior_text(c, p))
-
-
-def cli_train_prior(overrides: Sequence[str]) -> int:
-    """``a2a train-prior [config=NAME_OR_PATH] [key=value ...]`` (default config: train_prior)."""
-    train_prior(load_cli_config(PriorTrainConfig, "train_prior", overrides), overrides)
-    return 0

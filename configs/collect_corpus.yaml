@@ -2,7 +2,7 @@
 # scripted policies on its CPU reference envs (source: reference), rendered in another visual
 # domain than the in-domain data (camera corner3 instead of the moved corner2; colours rotated
 # and a warm light: render.web_look), captioned per task (a2a_jax.prompts.corpus_captions).
-# 64x64 frames: the prior's codec (a2a_jax.prior) pools them to 16x16x4 latents.
+# 64x64 frames: the prior's codec (a2a_jax.train.prior) pools them to 16x16x4 latents.
 out: outputs/corpus
 source: reference
 tasks: [assembly, basketball, bin-picking, box-close, button-press, button-press-topdown,

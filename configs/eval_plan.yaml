@@ -1,7 +1,7 @@
 # a2a eval-plan: visual planning success (paper Table "Visual Planning on MetaWorld"): 9 tasks x
 # 5 seeds x 3 rollouts per method, 25 DDIM steps, closed loop (first action of every plan), the
 # official env: each action repeated twice, 200 agent steps; step counts in env steps (x2).
-# Large model: the paper's AnimateDiff stack (a2a_jax.stacks: SD 1.5 + motion adapter v1-5-3 +
+# Large model: the paper's AnimateDiff stack (a2a_jax.pretrained: SD 1.5 + motion adapter v1-5-3 +
 # SparseCtrl RGB + motion LoRA v1-5-3 under checkpoints/<public repo>; `a2a weights` lists them).
 # Methods name their checkpoints; a missing one stops the run before any env work.
 methods:

@@ -84,7 +84,7 @@ PATH_FIELDS = ("base", "motion_adapter", "controlnet", "motion_lora", "lcm_lora"
 
 
 def is_config_name(large: str) -> bool:
-    """Whether ``large`` names a shipped config (``paper/large/finetuned``: a2a_jax/configs/paper/large/finetuned.yaml)."""
+    """Whether ``large`` names a shipped config (``paper/large/finetuned``: configs/paper/large/finetuned.yaml)."""
     from a2a_jax.config import CONFIG_DIR
 
     return bool(large) and (CONFIG_DIR / f"{large}.yaml").is_file()

@@ -6,6 +6,6 @@ reward:
   composition: {mode: ipa}
   tadpole: {noise_level: null, windows_per_call: 4}
   indomain_dir: runs/indomain
-  large: animatelcm  # the AnimateLCM stack (a2a_jax.stacks.ANIMATELCM)
+  large: animatelcm  # the AnimateLCM stack (a2a_jax.pretrained.ANIMATELCM)
 gif_episodes: 2
 out_dir: runs/paper/supervision_metaworld_animatelcm

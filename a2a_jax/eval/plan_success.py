@@ -19,7 +19,7 @@ checked before any environment is built; a missing one stops the run naming all 
 Methods: ``mode`` is a composition mode (vanilla, indomain, pa, ipa, finetune, dreambooth) or
 ``oracle`` (the scripted expert's next frame as the plan: tests the IDM and the wiring).
 The large model is an AnimateDiff folder (``large_kind: animatediff``, through
-``ports.animatediff``), a stand-in prior folder (``large_kind: prior``, :mod:`a2a_jax.prior`:
+``ports.animatediff``), a stand-in prior folder (``large_kind: prior``, :mod:`a2a_jax.train.prior`:
 the miniature benchmark's), or, for tests and CPU smoke runs, an in-domain training run
 standing in for it (``large_kind: indomain``). ``codec: animatediff`` / ``prior`` is the large
 model's own codec (its VAE / the prior's).
@@ -38,7 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from a2a_jax.composition import MODES, CompositionConfig, indomain_score_model
-from a2a_jax.config import ConfigError, load_cli_config, setting
+from a2a_jax.config import ConfigError, setting
 from a2a_jax.diffusion.sampling import SamplerConfig
 from a2a_jax.diffusion.schedule import schedule_from_config
 from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
@@ -50,8 +50,7 @@ from a2a_jax.grid import Cell, GridConfig, run_grid
 from a2a_jax.parallel import device_mesh
 from a2a_jax.planning.codec import CODECS, animatediff_codec, sharded_codec, standin_codec, text_embedder
 from a2a_jax.planning.planner import OraclePlanner, PlanModel, VideoPlanner, closed_loop, sharded_plan_model
-from a2a_jax.prompts import prompt_table, prompts_for
-from a2a_jax.stacks import (
+from a2a_jax.pretrained import (
     STACKS,
     AnimateDiffConfig,
     check_large_name,
@@ -61,6 +60,7 @@ from a2a_jax.stacks import (
     resolve_large,
     with_overrides,
 )
+from a2a_jax.prompts import prompt_table, prompts_for
 from ports.render import RenderConfig
 
 EVAL_TASKS = tuple(t for t, p in prompt_table().items() if p.eval and p.domain == "metaworld")
@@ -76,7 +76,7 @@ class PlanMethod:
     prior_strength: float | None = None  # gamma of pa / ipa; None: the paper's default
     indomain: str = ""  # in-domain training run (a2a train-indomain out_dir) for indomain / pa / ipa
     indomain_ema: bool = False  # official: the online (non-EMA) in-domain weights; true: the EMA copy
-    # large_kind animatediff: a large model's name (a2a_jax.stacks.resolve_large: a stack name, animatediff |
+    # large_kind animatediff: a large model's name (a2a_jax.pretrained.resolve_large: a stack name, animatediff |
     # animatelcm, checkpoints/<public repo>; a config name or YAML file of AnimateDiffConfig fields over the
     # AnimateDiff stack; an assembled AnimateDiffPipeline folder); large_kind indomain: an in-domain run standing
     # in for it (tests); large_kind prior: a stand-in prior folder (a2a train-prior)
@@ -123,7 +123,7 @@ class EvalPlanConfig:
 
 def has_checkpoint(run_dir: str) -> bool:
     """Whether ``run_dir`` is a run with a checkpoint that verifies."""
-    from a2a_jax.runs import Checkpoints
+    from a2a_jax.checkpoints import Checkpoints
 
     return bool(run_dir) and (pathlib.Path(run_dir) / "config.yaml").is_file() and \
         Checkpoints(run_dir).last_good() is not None
@@ -185,8 +185,8 @@ def indomain_plan_model(run_dir: str, prompt_kind: str = "in_domain", ema: bool 
     weights over the online ones (the official planner's). ``frames``: run the same weights over
     that many frames (its convolutions and attention do not depend on the count; default: the
     run's ``model.frames``)."""
+    from a2a_jax.checkpoints import load_run
     from a2a_jax.models import IndomainUNet
-    from a2a_jax.runs import load_run
     from a2a_jax.train.indomain import INDOMAIN_RUN
 
     run = load_run(run_dir, INDOMAIN_RUN)
@@ -214,7 +214,7 @@ def large_missing(m: PlanMethod, overrides: dict) -> list[str]:
     if m.large_kind == "indomain":
         return [] if has_checkpoint(m.large) else [f"in-domain run {m.large!r}"]
     if m.large_kind == "prior":
-        from a2a_jax.prior import CONFIG_FILE, PARAMS_FILE
+        from a2a_jax.train.prior import CONFIG_FILE, PARAMS_FILE
 
         return [str(pathlib.Path(m.large) / f) for f in (CONFIG_FILE, PARAMS_FILE) if not (pathlib.Path(m.large) / f).is_file()]
     if not m.large:
@@ -239,7 +239,7 @@ def animatediff_plan_model(ad, prompt_kind: str = "animatediff") -> PlanModel:
 
 
 def prior_plan_model(prior) -> PlanModel:
-    """A loaded stand-in prior (:class:`a2a_jax.prior.Prior`) as a PlanModel: the frame latent
+    """A loaded stand-in prior (:class:`a2a_jax.train.prior.Prior`) as a PlanModel: the frame latent
     and each task's AnimateDiff prompt (the prior's corpus caption)."""
     return PlanModel(prior.score_model, lambda latent, tasks: prior.cond([prompts_for(t).animatediff for t in tasks],
                                                                           latent))
@@ -279,7 +279,7 @@ def load_method(cfg: EvalPlanConfig, method: PlanMethod, mesh=None, frames: int 
         models["codec"] = sharded_codec([animatediff_codec(ad) for ad in ads], mesh) if cfg.codec == "animatediff" \
             else standin_codec()
     elif method.large_kind == "prior" and (comp.uses_large or cfg.codec == "prior"):
-        from a2a_jax.prior import load_prior
+        from a2a_jax.train.prior import load_prior
 
         prior = load_prior(method.large)
         models["codec"] = prior.codec if cfg.codec == "prior" else standin_codec()
@@ -331,8 +331,8 @@ class PlanCells:
 
     def run(self, method: PlanMethod, task: str, log: Callable[[str], None] = print) -> tuple[list[dict], int]:
         """One cell: ``(rows, agent steps run)``, a row per rollout; writes its GIF."""
+        from a2a_jax.checkpoints import load_run
         from a2a_jax.planning.train_idm import IDM_RUN, idm_action_fn, idm_params
-        from a2a_jax.runs import load_run
         from a2a_jax.video import write_video
 
         cfg, n = self.cfg, len(self.cfg.seeds) * self.cfg.rollouts
@@ -431,13 +431,3 @@ def evaluate(cfg: EvalPlanConfig, log: Callable[[str], None] = print) -> dict:
     write_tables(table, out, log)
     log(markdown(table))
     return table
-
-
-def cli_eval_plan(overrides: Sequence[str]) -> int:
-    """``a2a eval-plan [config=NAME_OR_PATH] [key=value ...]`` (default config: eval_plan)."""
-    from a2a_jax.runs import output_lock
-
-    cfg = load_cli_config(EvalPlanConfig, "eval_plan", overrides)
-    with output_lock(cfg.out_dir):
-        evaluate(cfg)
-    return 0

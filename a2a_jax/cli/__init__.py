@@ -1,7 +1,8 @@
 """The ``a2a`` command line: ``a2a VERB [config=NAME_OR_PATH] [key=value ...]``.
 
 Each verb loads its config dataclass from ``configs/<verb's yaml>.yaml`` (or ``config=...``)
-with ``key=value`` overrides, then calls one library function. Verbs are imported lazily
+with ``key=value`` overrides, then calls its entry in :mod:`a2a_jax.cli.verbs`, which calls one
+library function. Verbs are imported lazily
 so ``a2a tasks`` does not pay for JAX compilation or torch imports. A failure the user can fix
 (:class:`a2a_jax.errors.UserError`) prints one line ``a2a VERB: <message>`` and exits 2;
 ``A2A_TRACEBACK=1`` shows the traceback as well.
@@ -18,12 +19,12 @@ import sys
 import traceback
 from typing import Callable
 
-from a2a_jax import share_accelerator_with_torch
+from a2a_jax import setup, share_accelerator_with_torch
 
 
 @dataclasses.dataclass(frozen=True)
 class Verb:
-    run: str  # "module:function" taking the argv overrides
+    entry: str  # its function in a2a_jax.cli.verbs: (config, overrides) -> exit code
     config: str  # "module:ConfigClass" ("" for none)
     default: str  # the config it loads without config=
     summary: str  # one line
@@ -31,33 +32,32 @@ class Verb:
 
 
 VERBS: dict[str, Verb] = {
-    "tasks": Verb("a2a_jax.envs.registry:cli_tasks", "", "", "list every task with its prompts"),
-    "demo": Verb("a2a_jax.envs.demo:cli_demo", "a2a_jax.envs.demo:DemoConfig", "demo",
+    "tasks": Verb("tasks", "", "", "list every task with its prompts"),
+    "demo": Verb("demo", "a2a_jax.envs.demo:DemoConfig", "demo",
                  "render a scripted-expert rollout to GIF/MP4, print success"),
-    "collect": Verb("a2a_jax.rl.collect:cli_collect", "a2a_jax.data.collect:CollectConfig", "collect",
+    "collect": Verb("collect", "a2a_jax.data.collect:CollectConfig", "collect",
                     "collect / resume a demonstration dataset (frames, actions, states)", out="out"),
-    "train-indomain": Verb("a2a_jax.train.indomain:cli_train_indomain", "a2a_jax.train.indomain:IndomainTrainConfig",
+    "train-indomain": Verb("train_indomain", "a2a_jax.train.indomain:IndomainTrainConfig",
                            "indomain", "train / resume the in-domain latent video model", out="out_dir"),
-    "train-prior": Verb("a2a_jax.prior:cli_train_prior", "a2a_jax.prior:PriorTrainConfig", "train_prior",
+    "train-prior": Verb("train_prior", "a2a_jax.train.prior:PriorTrainConfig", "train_prior",
                         "train / resume the stand-in prior on the corpus, export its folder", out="out_dir"),
-    "train-idm": Verb("a2a_jax.planning.train_idm:cli_train_idm", "a2a_jax.planning.train_idm:IDMTrainConfig", "idm",
+    "train-idm": Verb("train_idm", "a2a_jax.planning.train_idm:IDMTrainConfig", "idm",
                       "train / resume the inverse dynamics model (frame pair -> action)", out="out_dir"),
-    "finetune": Verb("a2a_jax.train.adaptation:cli_finetune", "a2a_jax.train.adaptation:FinetuneConfig", "finetune",
+    "finetune": Verb("finetune", "ports.adaptation_config:FinetuneConfig", "finetune",
                      "finetune / resume AnimateDiff's motion modules on in-domain clips", out="out_dir"),
-    "dreambooth": Verb("a2a_jax.train.adaptation:cli_dreambooth", "a2a_jax.train.adaptation:DreamBoothConfig",
+    "dreambooth": Verb("dreambooth", "ports.adaptation_config:DreamBoothConfig",
                        "dreambooth", "train / resume a DreamBooth LoRA (SD UNet + text encoder) on stills", out="out_dir"),
-    "eval-plan": Verb("a2a_jax.eval.plan:cli_eval_plan", "a2a_jax.eval.plan:EvalPlanConfig", "eval_plan",
+    "eval-plan": Verb("eval_plan", "a2a_jax.eval.plan_success:EvalPlanConfig", "eval_plan",
                       "closed-loop visual planning success table: methods x tasks x seeds", out="out_dir"),
-    "quickstart": Verb("a2a_jax.quickstart:cli_quickstart", "a2a_jax.eval.miniature:MiniatureConfig", "quickstart",
+    "quickstart": Verb("quickstart", "a2a_jax.eval.miniature:MiniatureConfig", "quickstart",
                        "the paper's experiment in miniature: stand-in prior, seen + unseen tasks (CPU)", out="out_dir"),
-    "supervise": Verb("a2a_jax.eval.rl_tables:cli_supervise", "a2a_jax.rl.supervise:SuperviseConfig", "tdmpc_metaworld",
+    "supervise": Verb("supervise", "a2a_jax.rl.supervise:SuperviseConfig", "tdmpc_metaworld",
                       "train / resume / evaluate TD-MPC with ground-truth or Video-TADPoLe rewards"),
-    "discriminate": Verb("a2a_jax.rewards.discriminate:cli_discriminate",
-                         "a2a_jax.rewards.discriminate:DiscriminateConfig",
+    "discriminate": Verb("discriminate", "a2a_jax.rewards.discriminate:DiscriminateConfig",
                          "discriminate", "offline TADPoLe grid: expert vs poor video margin per setting"),
-    "fvd": Verb("a2a_jax.eval.video_quality:cli_fvd", "a2a_jax.eval.video_quality:FvdConfig", "fvd",
+    "fvd": Verb("fvd", "a2a_jax.eval.video_quality:FvdConfig", "fvd",
                 "FVD of free-form generation / continued denoising, methods x seen/unseen tasks", out="out_dir"),
-    "weights": Verb("a2a_jax.weights:cli_weights", "a2a_jax.weights:WeightsConfig", "weights",
+    "weights": Verb("weights", "a2a_jax.weights:WeightsConfig", "weights",
                     "per paper table: which checkpoints/<public repo> folders and files are present"),
 }
 # verbs whose torch models (AnimateDiff, VAE, I3D) share the accelerator with JAX
@@ -192,6 +192,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run(argv: list[str]) -> int:
+    setup()
     if not argv or argv[0] in HELP_FLAGS:
         print(usage())
         return 0
@@ -210,13 +211,13 @@ def run(argv: list[str]) -> int:
             print(verb_help(verb))
             return 0
         # the folder's lock before the verb's imports (seconds), handed over to the verb's own
-        from a2a_jax.runs import output_lock
+        from a2a_jax.run_folder import output_lock
 
         folder = out_folder(verb, overrides)
         with output_lock(folder, VERBS[verb].out, hand_over=True) if folder else contextlib.nullcontext():
             if verb in SHARES_ACCELERATOR_WITH_TORCH:
                 share_accelerator_with_torch()
-            result = _load(VERBS[verb].run)(overrides)
+            result = call_verb(verb, overrides)
     except UserError as e:  # bad values, unknown names, missing / corrupt files, NaN, refused resume
         if os.environ.get("A2A_TRACEBACK"):
             traceback.print_exc()
@@ -231,6 +232,19 @@ def run(argv: list[str]) -> int:
               f"config (a2a {verb} --help lists them)", file=sys.stderr)
         return 2
     return int(result or 0)
+
+
+def call_verb(verb: str, overrides: list[str]) -> int:
+    """Loads ``verb``'s config (its default YAML, ``config=``, ``key=value`` overrides) and calls its
+    entry in :mod:`a2a_jax.cli.verbs`."""
+    from a2a_jax.cli import verbs
+    from a2a_jax.config import ConfigError, load_cli_config
+
+    v = VERBS[verb]
+    if not v.config and overrides:
+        raise ConfigError(f"`a2a {verb}` takes no options, got {overrides}")
+    cfg = load_cli_config(_load(v.config), v.default, overrides) if v.config else None
+    return int(getattr(verbs, v.entry)(cfg, overrides) or 0)
 
 
 def is_out_of_memory(e: Exception) -> bool:
