@@ -48,7 +48,15 @@ from a2a_jax.eval.generate import ContinuedConfig
 from a2a_jax.eval.paired import paired_report
 from a2a_jax.eval.plan_success import EvalPlanConfig, PlanMethod
 from a2a_jax.eval.plan_tables import mean_std_cell, sample_std
-from a2a_jax.eval.prior_domain import PriorDomainConfig, prior_domain_report
+from a2a_jax.eval.prior_domain import (
+    DATASETS,
+    PriorDomainConfig,
+    domain_report,
+    domain_settings,
+    measure_dataset,
+    save_errors,
+    saved_errors,
+)
 from a2a_jax.grid import Cell, GridConfig, run_grid
 from a2a_jax.run_folder import atomic_write_text
 from a2a_jax.tables import markdown_table
@@ -113,7 +121,8 @@ class MiniatureConfig:
     methods: tuple[str, ...] = setting(tuple(METHODS), choices=tuple(METHODS))  # table rows
     planning: PlanningConfig = PlanningConfig()
     scores: ScoresConfig = ScoresConfig()
-    # the prior's own-domain table (a2a_jax.eval.prior_domain), printed first; corpus: the prior's corpus config
+    # the prior's own-domain table (a2a_jax.eval.prior_domain; its two datasets are cells of the grid), first in the
+    # printed tables; corpus: the prior's corpus config
     prior_domain: PriorDomainConfig = PriorDomainConfig()
     ray: GridConfig = GridConfig()  # the stages and cells over Ray workers (a2a_jax.grid; default: a CPU's cores up to 4, 1 on an accelerator)
     out_dir: str = "outputs/quickstart"  # every stage's folder, table.md
@@ -516,6 +525,13 @@ def job_finetune(cfg: MiniatureConfig, prior: str, log) -> None:
     finetune(cfg, load_prior(prior), out / "demos", out)
 
 
+def job_prior_domain(cfg: MiniatureConfig, prior: str, dataset: str, log) -> dict:
+    """The prior's errors on one held-out dataset of its own domain (:mod:`a2a_jax.eval.prior_domain`)."""
+    from a2a_jax.train.prior import load_prior
+
+    return measure_dataset(cfg.prior_domain, load_prior(prior), dataset, pathlib.Path(cfg.out_dir) / "prior_domain", log)
+
+
 STAGES = {"demos": "demos", "indomain": "in-domain model", "idm": "inverse dynamics model",
           "prior_finetuned": "finetuned prior"}
 
@@ -527,16 +543,19 @@ def method_needs(cfg: MiniatureConfig, mode: str) -> tuple[str, ...]:
 
 
 def miniature_cells(cfg: MiniatureConfig, prior: str, todo_stages: Sequence[str],
-                    todo_cells: Sequence[tuple[str, str]], todo_scores: Sequence[str]) -> list[Cell]:
-    """The grid of what is left: stage folders (key ``(folder,)``), planning cells ``("plan", mode,
-    task)``, score methods ``("scores", mode)``, each after the stages it reads."""
+                    todo_cells: Sequence[tuple[str, str]], todo_scores: Sequence[str],
+                    todo_domain: Sequence[str] = ()) -> list[Cell]:
+    """The grid of what is left: the prior's own-domain datasets ``("prior_domain", dataset)``, stage
+    folders (key ``(folder,)``), planning cells ``("plan", mode, task)``, score methods ``("scores",
+    mode)``, each after the stages it reads."""
     demos = (("demos",),)
     stage_cells = {"demos": Cell(("demos",), job_demos, (cfg,)),
                    "indomain": Cell(("indomain",), job_indomain, (cfg, prior), demos),
                    "idm": Cell(("idm",), job_idm, (cfg,), demos),
                    "prior_finetuned": Cell(("prior_finetuned",), job_finetune, (cfg, prior), demos)}
     needs = lambda mode: tuple((s,) for s in method_needs(cfg, mode))
-    return ([stage_cells[s] for s in todo_stages]
+    return ([Cell(("prior_domain", name), job_prior_domain, (cfg, prior, name)) for name in todo_domain]
+            + [stage_cells[s] for s in todo_stages]
             + [Cell(("plan", mode, task), job_plan, (cfg, prior, mode, task), needs(mode), f"plan {mode}")
                for mode, task in todo_cells]
             + [Cell(("scores", mode), job_scores, (cfg, prior, mode), needs(mode), f"scores {mode}")
@@ -555,8 +574,13 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     out = pathlib.Path(cfg.out_dir)
     prior_path, prior = resolve_prior(cfg)
     say = lambda m: log(f"[quickstart] {m}")
-    domain = prior_domain_report(cfg.prior_domain, prior_path, prior, out / "prior_domain", say)
-    log(domain)
+    domain_dir, domain_keys = out / "prior_domain", domain_settings(cfg.prior_domain, prior_path)
+    own_domain = saved_errors(domain_dir, domain_keys)
+    if own_domain is not None:
+        say(f"reusing the prior's own-domain errors: {domain_dir / 'errors.json'}")
+        log(domain_report(cfg.prior_domain, prior, own_domain))
+    todo_domain = () if own_domain is not None else DATASETS
+    own_domain = own_domain or {}
     settings = stage_settings(cfg, prior_path, prior, out)
     stages = {name: Stage(out / name, settings[name]) for name in STAGES
               if name != "prior_finetuned" or "finetune" in cfg.methods}
@@ -578,15 +602,21 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     scores = {m: json.loads((score_dir / f"{m}.json").read_text()) for m in cfg.methods if (score_dir / f"{m}.json").is_file()}
     if scores:
         say(f"reusing the scores of {len(scores)} method(s) in {score_dir}")
-    grid = miniature_cells(cfg, prior_path, todo_stages, cells, [m for m in cfg.methods if m not in scores])
+    todo_scores = [m for m in cfg.methods if m not in scores]
+    grid = miniature_cells(cfg, prior_path, todo_stages, cells, todo_scores, todo_domain)
     if grid:
-        say(f"to do: {', '.join(todo_stages) or 'no stage'}, {len(cells)} planning cells, "
-            f"{len(grid) - len(todo_stages) - len(cells)} score methods")
+        say(f"to do: {len(todo_domain)} own-domain datasets, {', '.join(todo_stages) or 'no stage'}, "
+            f"{len(cells)} planning cells, {len(todo_scores)} score methods")
     names = [METHODS[m] for m in cfg.methods]
 
     def on_done(cell: Cell, result) -> dict:
         nonlocal rows
-        if cell.key[0] in stages:
+        if cell.key[0] == "prior_domain":  # both datasets measured: kept, and the table printed
+            own_domain[cell.key[1]] = result
+            if len(own_domain) == len(DATASETS):
+                save_errors(domain_dir, domain_keys, {name: own_domain[name] for name in DATASETS})
+                log(domain_report(cfg.prior_domain, prior, own_domain))
+        elif cell.key[0] in stages:
             stages[cell.key[0]].mark(True)
         elif cell.key[0] == "plan":  # rows in the table's order (methods, then tasks), whichever cell ends first
             rows = grid_order(merge_rows(rows, result), names, cfg.tasks)
@@ -607,7 +637,7 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     scores.update(reference_errors(cfg, prior.codec, Demos(out / "demos"), indomain_config(cfg, out).model.frames + 1))
     ev.mark(True)
     text = "\n\n".join([
-        domain,
+        domain_report(cfg.prior_domain, prior, {name: own_domain[name] for name in DATASETS}),
         "## Visual planning (closed loop)\n\n" + markdown(plan),
         paired_report(rows, cfg.seen_tasks, cfg.unseen_tasks, base=METHODS["indomain"],
                       methods=(METHODS["ipa"], METHODS["pa"]), claim=METHODS["ipa"]),

@@ -45,6 +45,7 @@ from ports.corpus_views import ViewsConfig
 
 COLUMNS = ("prior", "wrong caption", "no motion", "codec floor")
 MOTION = ("real motion", "prior motion")
+DATASETS = ("own views", "held-out view")  # the two held-out datasets (heldout_configs)
 HELDOUT_VIEW = ViewsConfig(looks=("web",), random_poses=1.0, lookat_jitter=0.0, azimuth=(200.0, 200.0),
                            elevation=(-25.0, -25.0), distance=(1.0, 1.0))
 
@@ -89,7 +90,7 @@ def heldout_configs(cfg: PriorDomainConfig, out: pathlib.Path, frame_size: int) 
                               render=dataclasses.replace(base.render, height=frame_size, width=frame_size))
     held = dataclasses.replace(own, out=str(out / "heldout_view"), views=cfg.heldout_view, render=dataclasses.replace(
         own.render, camera="", camera_pos=None, web_look=False))
-    return {"own views": own, "held-out view": held}
+    return dict(zip(DATASETS, (own, held)))
 
 
 def domain_errors(prior, root: str | pathlib.Path, cfg: PriorDomainConfig) -> dict[str, dict[str, float]]:
@@ -170,31 +171,59 @@ def domain_tables(results: dict[str, dict[str, dict[str, float]]], seen: tuple[s
     return "\n\n".join(blocks)
 
 
-def prior_domain_report(cfg: PriorDomainConfig, prior_path: str, prior, out: pathlib.Path,
-                        log: Callable[[str], None] = print) -> str:
-    """Collects (or resumes) the two held-out datasets under ``out``, measures the prior on them
-    (kept in ``out/errors.json`` while the prior and ``cfg`` are the same) and returns the
-    markdown: the section title, one table per dataset, the verdict line."""
-    from a2a_jax.data.collect import collect
-    from a2a_jax.prompts import seen_tasks
+def domain_settings(cfg: PriorDomainConfig, prior_path: str) -> dict:
+    """What the measured errors depend on: the config, the prior's weights (sha256), the columns."""
     from a2a_jax.train.prior import prior_digest
 
-    settings = json.loads(json.dumps({"config": to_dict(cfg), "prior": prior_digest(prior_path),
-                                      "columns": COLUMNS + MOTION}))
+    return json.loads(json.dumps({"config": to_dict(cfg), "prior": prior_digest(prior_path), "columns": COLUMNS + MOTION}))
+
+
+def saved_errors(out: pathlib.Path, settings: dict) -> dict | None:
+    """The results kept in ``out/errors.json`` when measured with ``settings``, else None."""
     cache = out / "errors.json"
     saved = json.loads(cache.read_text()) if cache.is_file() else {}
-    if saved.get("settings") == settings:
-        log(f"[prior domain] reusing {cache}")
-        results = saved["results"]
-    else:
-        results = {}
-        for name, collect_cfg in heldout_configs(cfg, out, prior.config.frame_size).items():
-            collect(collect_cfg, log=log)
-            results[name] = domain_errors(prior, collect_cfg.out, cfg)
-            log(f"[prior domain] {name}: measured on {collect_cfg.out}")
-        atomic_write_text(cache, json.dumps({"settings": settings, "results": results}, indent=1))
+    return saved["results"] if saved.get("settings") == settings else None
+
+
+def save_errors(out: pathlib.Path, settings: dict, results: dict) -> None:
+    atomic_write_text(out / "errors.json", json.dumps({"settings": settings, "results": results}, indent=1))
+
+
+def measure_dataset(cfg: PriorDomainConfig, prior, name: str, out: pathlib.Path,
+                    log: Callable[[str], None] = print) -> dict[str, dict[str, float]]:
+    """Collects (or resumes) the held-out dataset ``name`` (of :func:`heldout_configs`) under ``out``
+    and returns :func:`domain_errors` on it."""
+    from a2a_jax.data.collect import collect
+
+    collect_cfg = heldout_configs(cfg, out, prior.config.frame_size)[name]
+    collect(collect_cfg, log=log)
+    errors = domain_errors(prior, collect_cfg.out, cfg)
+    log(f"[prior domain] {name}: measured on {collect_cfg.out}")
+    return errors
+
+
+def domain_report(cfg: PriorDomainConfig, prior, results: dict[str, dict[str, dict[str, float]]]) -> str:
+    """The markdown: the section title, one table per dataset, the verdict line."""
+    from a2a_jax.prompts import seen_tasks
+
     _, verdict = acceptance(results)
     return (f"## The prior in its own domain: continued-denoising pixel MSE to the real frames on held-out corpus "
             f"episodes (seed {cfg.seed}, {cfg.clips} clips per task; noise level {cfg.noise_level}, {cfg.num_steps} "
             f"DDIM steps, guidance {cfg.guidance}; lower is better; prior step {prior.step})\n\n"
             + domain_tables(results, seen_tasks()) + "\n\n" + verdict)
+
+
+
+def prior_domain_report(cfg: PriorDomainConfig, prior_path: str, prior, out: pathlib.Path,
+                        log: Callable[[str], None] = print) -> str:
+    """Both held-out datasets measured in turn (kept in ``out/errors.json`` while the prior and
+    ``cfg`` are the same), as :func:`domain_report`'s markdown. (The quickstart runs the two
+    datasets as cells of its grid.)"""
+    settings = domain_settings(cfg, prior_path)
+    results = saved_errors(out, settings)
+    if results is not None:
+        log(f"[prior domain] reusing {out / 'errors.json'}")
+    else:
+        results = {name: measure_dataset(cfg, prior, name, out, log) for name in DATASETS}
+        save_errors(out, settings, results)
+    return domain_report(cfg, prior, results)
