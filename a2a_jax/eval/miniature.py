@@ -45,7 +45,7 @@ from a2a_jax.data.collect import CollectConfig, PolicySpec
 from a2a_jax.diffusion.sampling import SamplerConfig
 from a2a_jax.errors import UserError
 from a2a_jax.eval.generate import ContinuedConfig
-from a2a_jax.eval.paired import paired_report
+from a2a_jax.eval.paired import paired_report, select_unseen_tasks
 from a2a_jax.eval.plan_success import EvalPlanConfig, PlanMethod
 from a2a_jax.eval.plan_tables import mean_std_cell, sample_std
 from a2a_jax.eval.prior_domain import (
@@ -65,7 +65,8 @@ from ports.render import RenderConfig
 
 # the table's method rows: label -> composition mode (paper Table "Visual Planning on MetaWorld")
 METHODS = {"indomain": "In-Domain-Only", "vanilla": "Prior Only", "pa": "Prob. Adaptation",
-           "ipa": "Inverse Prob. Adaptation", "finetune": "Finetuned Prior"}
+           "ipa": "Inverse Prob. Adaptation", "finetune": "Finetuned Prior", "oracle": "Oracle"}
+PAPER_METHODS = ("indomain", "vanilla", "pa", "ipa", "finetune")  # the paper's rows; oracle: the unseen-task pilot's
 
 
 def _tasks():
@@ -118,7 +119,8 @@ class MiniatureConfig:
     idm_epochs: int = setting(40, min=1)  # inverse dynamics epochs
     finetune_steps: int = setting(100, min=1)  # direct finetuning steps of the prior
     finetune_batch: int = setting(4, min=1)  # its clips per step
-    methods: tuple[str, ...] = setting(tuple(METHODS), choices=tuple(METHODS))  # table rows
+    # table rows; "oracle" (the scripted expert's frames as the plan, through the IDM) is the unseen-task pilot's
+    methods: tuple[str, ...] = setting(PAPER_METHODS, choices=tuple(METHODS))
     planning: PlanningConfig = PlanningConfig()
     scores: ScoresConfig = ScoresConfig()
     # the prior's own-domain table (a2a_jax.eval.prior_domain; its two datasets are cells of the grid), first in the
@@ -299,7 +301,7 @@ def plan_config(cfg: MiniatureConfig, methods: Sequence[PlanMethod], out: pathli
     p = cfg.planning
     return EvalPlanConfig(methods=tuple(methods), tasks=cfg.tasks, seeds=p.seeds, rollouts=p.rollouts,
                           max_steps=p.max_steps, action_repeat=p.action_repeat, actions_per_plan=p.actions_per_plan,
-                          idm=str(out / "idm"), codec="prior", resume=True,
+                          oracle_horizon=p.actions_per_plan, idm=str(out / "idm"), codec="prior", resume=True,
                           sampler=SamplerConfig(num_steps=p.ddim_steps, guidance=None), render=cfg.render,
                           out_dir=str(out / "eval" / "plan"))
 
@@ -415,6 +417,14 @@ def job_scores(cfg: MiniatureConfig, prior: str, mode: str, log) -> dict:
 
 def _cell(values: Sequence[float], fmt: str) -> str:
     return mean_std_cell(float(np.mean(values)), sample_std(values), fmt)
+
+
+def unseen_rule(plan: dict, cfg: MiniatureConfig) -> str:
+    """The unseen-task rule (:func:`a2a_jax.eval.paired.select_unseen_tasks`) on this run's planning
+    table, as a line: which of ``cfg.unseen_tasks`` the oracle solves while in-domain only does not."""
+    chosen = select_unseen_tasks(plan, cfg.unseen_tasks, len(cfg.unseen_tasks), METHODS["oracle"], METHODS["indomain"])
+    return (f"unseen-task rule (oracle >= 75% and in-domain only < 100%): of {', '.join(cfg.unseen_tasks)}, "
+            f"{len(chosen)} qualify: {', '.join(chosen) or 'none'}")
 
 
 def score_table(results: dict, cfg: MiniatureConfig, key: str, title: str, fmt: str) -> str:
@@ -538,8 +548,8 @@ STAGES = {"demos": "demos", "indomain": "in-domain model", "idm": "inverse dynam
 
 def method_needs(cfg: MiniatureConfig, mode: str) -> tuple[str, ...]:
     """The stage folders a method's planning and scores wait for."""
-    comp = PlanMethod(mode=mode).composition()
-    return ("idm",) + (("indomain",) if comp.uses_small else ()) + (("prior_finetuned",) if mode == "finetune" else ())
+    comp = PlanMethod(mode=mode).composition()  # None: the oracle, which plans with the IDM only
+    return ("idm",) + (("indomain",) if comp and comp.uses_small else ()) + (("prior_finetuned",) if mode == "finetune" else ())
 
 
 def miniature_cells(cfg: MiniatureConfig, prior: str, todo_stages: Sequence[str],
@@ -599,10 +609,11 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     rows, kept = resumed_cells(pc, say)
     cells = [(m, t) for m in cfg.methods for t in cfg.tasks if (METHODS[m], t) not in kept]
     score_dir = out / "eval" / "scores"
-    scores = {m: json.loads((score_dir / f"{m}.json").read_text()) for m in cfg.methods if (score_dir / f"{m}.json").is_file()}
+    scored = [m for m in cfg.methods if m != "oracle"]  # the oracle plans only: no video model to score
+    scores = {m: json.loads((score_dir / f"{m}.json").read_text()) for m in scored if (score_dir / f"{m}.json").is_file()}
     if scores:
         say(f"reusing the scores of {len(scores)} method(s) in {score_dir}")
-    todo_scores = [m for m in cfg.methods if m not in scores]
+    todo_scores = [m for m in scored if m not in scores]
     grid = miniature_cells(cfg, prior_path, todo_stages, cells, todo_scores, todo_domain)
     if grid:
         say(f"to do: {len(todo_domain)} own-domain datasets, {', '.join(todo_stages) or 'no stage'}, "
@@ -633,7 +644,7 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
         release_cell_runner()  # the cells' models, where they ran in this process
     plan = aggregate(rows)
     write_tables(plan, pc.out_dir, lambda m: None if "\n" in m else say(m))
-    scores = {METHODS[m]: scores[m] for m in cfg.methods}
+    scores = {METHODS[m]: scores[m] for m in scored}
     scores.update(reference_errors(cfg, prior.codec, Demos(out / "demos"), indomain_config(cfg, out).model.frames + 1))
     ev.mark(True)
     text = "\n\n".join([
@@ -641,6 +652,7 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
         "## Visual planning (closed loop)\n\n" + markdown(plan),
         paired_report(rows, cfg.seen_tasks, cfg.unseen_tasks, base=METHODS["indomain"],
                       methods=(METHODS["ipa"], METHODS["pa"]), claim=METHODS["ipa"]),
+        *([unseen_rule(plan, cfg)] if {"oracle", "indomain"} <= set(cfg.methods) else []),
         "## Policy discrimination: TADPoLe margin, expert − suboptimal (mean per-step reward; > 0 ranks the "
         "expert first)\n\n" + score_table(scores, cfg, "margin", "margin w/", "+.3f"),
         f"## Continued denoising: pixel MSE to the real frames (noise level {cfg.scores.continued.noise_level}, "
