@@ -36,8 +36,17 @@ import yaml
 
 from a2a_jax.errors import UserError
 
-# the repository's configs/, installed as the package a2a_jax.configs (wheel and editable installs alike)
-CONFIG_DIR = pathlib.Path(str(importlib.resources.files("a2a_jax.configs")))
+def _config_dir() -> pathlib.Path:
+    """The repository's ``configs/`` beside this package in a checkout (identified by its
+    pyproject.toml: an editable install or PYTHONPATH), else the installed package data
+    ``a2a_jax.configs`` (a wheel)."""
+    root = pathlib.Path(__file__).resolve().parents[1]
+    if (root / "pyproject.toml").is_file() and (root / "configs").is_dir():
+        return root / "configs"
+    return pathlib.Path(str(importlib.resources.files("a2a_jax.configs")))
+
+
+CONFIG_DIR = _config_dir()
 
 T = TypeVar("T")
 

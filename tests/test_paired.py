@@ -67,3 +67,23 @@ def test_unseen_tasks_rule_takes_oracle_solved_tasks_below_the_ceiling():
     assert select_unseen_tasks(pilot, "abcde", 5) == ("b", "d", "e")  # a: at the ceiling; c: the oracle fails
     assert select_unseen_tasks(pilot, "abcde", 2) == ("b", "d")
     assert select_unseen_tasks(pilot, "edcba", 2) == ("e", "d")
+
+
+def test_the_quickstart_pilot_config_and_its_rule_line():
+    """config=quickstart_pilot: every paper unseen task a candidate, rows oracle + in-domain only
+    (the oracle waits for the IDM only); its rule line names the tasks that qualify."""
+    import dataclasses
+
+    from a2a_jax.config import load_config
+    from a2a_jax.eval.miniature import METHODS, MiniatureConfig, method_needs, unseen_rule, validate
+
+    cfg = load_config(MiniatureConfig, "quickstart_pilot")
+    validate(cfg)
+    assert cfg.methods == ("oracle", "indomain") and len(cfg.unseen_tasks) == 7
+    assert method_needs(cfg, "oracle") == ("idm",) and "oracle" not in load_config(MiniatureConfig, "quickstart").methods
+    rows = []
+    for task, oracle, indomain in (("drawer-close", [1, 1, 1, 1], [1, 1, 1, 1]), ("soccer", [1, 1, 1, 0], [1, 0, 0, 0]),
+                                   ("door-open", [0, 0, 0, 0], [0, 0, 0, 0])):
+        rows += rows_of(METHODS["oracle"], task, oracle) + rows_of(METHODS["indomain"], task, indomain)
+    small = dataclasses.replace(cfg, unseen_tasks=("drawer-close", "soccer", "door-open"))
+    assert unseen_rule(aggregate(rows), small).endswith("of drawer-close, soccer, door-open, 1 qualify: soccer")
