@@ -36,6 +36,7 @@ import yaml
 
 from a2a_jax.errors import UserError
 
+
 def _config_dir() -> pathlib.Path:
     """The repository's ``configs/`` beside this package in a checkout (identified by its
     pyproject.toml: an editable install or PYTHONPATH), else the installed package data
