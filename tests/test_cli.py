@@ -119,6 +119,11 @@ def _python(code: str, *args: str):
                           timeout=300)
 
 
+def test_python_dash_m_runs_the_command():
+    proc = _python("import runpy, sys; sys.argv = ['a2a', 'tasks']; runpy.run_module('a2a_jax.cli', run_name='__main__')")
+    assert proc.returncode == 0 and "DMC envs" in proc.stdout, proc.stderr[-1000:]
+
+
 NOISE = ("Failed to import", "warp", "[transformers]", "torchvision", "kept in float32", "Loading weights",
          "Writing model shards", "Very slow compile")
 

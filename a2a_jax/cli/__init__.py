@@ -250,7 +250,3 @@ def call_verb(verb: str, overrides: list[str]) -> int:
 def is_out_of_memory(e: Exception) -> bool:
     """XLA's RESOURCE_EXHAUSTED (any device) or torch's OutOfMemoryError / MemoryError."""
     return isinstance(e, MemoryError) or type(e).__name__ == "OutOfMemoryError" or "RESOURCE_EXHAUSTED" in str(e)
-
-
-if __name__ == "__main__":
-    sys.exit(main())
