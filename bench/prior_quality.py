@@ -4,7 +4,7 @@ motion, its wrong-caption self and the codec floor, and the acceptance verdict o
 prior. Collects the two held-out datasets under --out (resumed) and prints the tables.
 
     python bench/prior_quality.py [--prior a2a_jax/assets/prior] [--corpus collect_corpus] \\
-        [--out outputs/prior_domain] [--episodes 3] [--clips 12]
+        [--out outputs/prior_domain] [--episodes 3] [--clips 12] [--tasks door-close reach ...]
 """
 
 from __future__ import annotations
@@ -27,8 +27,9 @@ def main() -> None:
     parser.add_argument("--out", default="outputs/prior_domain", help="folder of the held-out datasets")
     parser.add_argument("--episodes", type=int, default=PriorDomainConfig.episodes, help="held-out episodes per task")
     parser.add_argument("--clips", type=int, default=12, help="clips per task")
+    parser.add_argument("--tasks", nargs="*", default=[], help="tasks (default: the paper's 14)")
     args = parser.parse_args()
-    cfg = PriorDomainConfig(corpus=args.corpus, episodes=args.episodes, clips=args.clips)
+    cfg = PriorDomainConfig(corpus=args.corpus, tasks=tuple(args.tasks), episodes=args.episodes, clips=args.clips)
     text = prior_domain_report(cfg, args.prior, load_prior(args.prior), pathlib.Path(args.out))
     print(f"device: {jax.devices()[0].device_kind}; prior {args.prior}\n\n{text}")
 
