@@ -5,8 +5,8 @@ A :class:`Cell` names a module-level function (Ray serializes it to the worker),
 its key (eval-plan's ``(method, task)``: unique in its grid, what logs call it), the cells it waits for and a
 ``group``: cells of one group go to the worker that ran the group last, which still holds its
 loaded models and compiled functions (a worker is a Ray actor, one process that runs many cells;
-module-level caches of the cell functions live on in it). Each worker asks Ray for a cell's
-``num_cpus`` / ``num_gpus``; a cell needing a GPU runs only where Ray has one.
+the cell functions' module-level :class:`CellCache` values live on in it). Each worker asks Ray
+for a cell's ``num_cpus`` / ``num_gpus``; a cell needing a GPU runs only where Ray has one.
 
 One writer: results come back to the caller's ``on_done`` in the driver (this process), which
 alone appends rows and marks cells done, once per key. A worker that dies mid-cell (killed, its
@@ -58,6 +58,24 @@ class Cell:
     @property
     def name(self) -> str:
         return " ".join(map(str, self.key))
+
+
+class CellCache:
+    """One value this process keeps across its cells (a worker's loaded models, compiled functions):
+    ``get(key, make)`` is the value made for ``key``, made anew when the key changes (the last value
+    dropped first, so its memory goes before the next loads); ``clear()`` once the grid is done."""
+
+    def __init__(self):
+        self._kept: tuple | None = None  # (key, value)
+
+    def get(self, key, make: Callable[[], Any]):
+        if self._kept is None or self._kept[0] != key:
+            self._kept = None
+            self._kept = (key, make())
+        return self._kept[1]
+
+    def clear(self) -> None:
+        self._kept = None
 
 
 SINGLE_THREAD_FLAGS = "--xla_cpu_multi_thread_eigen=false"  # XLA_FLAGS of a worker with one core

@@ -58,6 +58,17 @@ def kill_collect(monkeypatch):
     return arm
 
 
+@pytest.fixture(scope="module")
+def local_ray(request):
+    """One local Ray of 2 CPUs for a test file's grids (a2a_jax.grid joins it); the file's own
+    functions go to the workers by value (they cannot import a test file)."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR", log_to_driver=False)
+    ray.cloudpickle.register_pickle_by_value(request.module)
+    yield
+    ray.shutdown()
+
+
 @pytest.fixture(autouse=True, scope="module")
 def release_compiled_programs():
     """After each test module, drop JAX's in-memory compiled programs (a later module recompiles or

@@ -1,5 +1,6 @@
 """Policy discrimination with a fake ε model that knows what a text-aligned video looks like
-(frames constant in space): its grid ranks a synthetic expert above a random video."""
+(frames constant in space): its grid ranks a synthetic expert above a random video, the same
+through two Ray workers as in one process."""
 
 import jax
 import jax.numpy as jnp
@@ -60,17 +61,24 @@ def test_grid_skips_settings_the_model_cannot_score():
         discrimination_grid(frames8, TadpoleConfig(), expert, poor, [Setting(8, 2, 500)], jax.random.key(0))
 
 
-def test_discriminate_end_to_end_from_video_file(tmp_path):
+def write_videos(root):
+    """videos.npz under ``root``: a smoothly shaded expert and a random poor video, (25, 16, 16, 3) uint8."""
     rng = np.random.default_rng(1)
     shade = (127 + 100 * np.sin(np.arange(25) / 3.0)).astype(np.uint8)
     expert = np.broadcast_to(shade[:, None, None, None], (25, 16, 16, 3)).copy()
     poor = rng.integers(0, 256, (25, 16, 16, 3), dtype=np.uint8)
-    np.savez(tmp_path / "videos.npz", expert=expert, poor=poor)
+    np.savez(root / "videos.npz", expert=expert, poor=poor)
+    return expert, poor
 
-    def encode(frames):  # (B, 16, 16, 3) -> (B, 8, 8, 4): 2x2 pooling, RGB + luminance
-        x = jnp.asarray(frames, jnp.float32).reshape(-1, 8, 2, 8, 2, 3).mean((2, 4)) / 127.5 - 1.0
-        return jnp.concatenate([x, x.mean(-1, keepdims=True)], -1)
 
+def encode(frames):
+    """(B, 16, 16, 3) -> (B, 8, 8, 4): 2x2 pooling, RGB + luminance."""
+    x = jnp.asarray(frames, jnp.float32).reshape(-1, 8, 2, 8, 2, 3).mean((2, 4)) / 127.5 - 1.0
+    return jnp.concatenate([x, x.mean(-1, keepdims=True)], -1)
+
+
+def test_discriminate_end_to_end_from_video_file(tmp_path):
+    expert, poor = write_videos(tmp_path)
     cfg = load_config(DiscriminateConfig, "discriminate_tiny", [f"videos={tmp_path / 'videos.npz'}",
                                                                 f"out={tmp_path / 'grid.md'}"])
     rows = discriminate(cfg, RewardSource(MODEL, encode))
@@ -81,3 +89,15 @@ def test_discriminate_end_to_end_from_video_file(tmp_path):
     with pytest.raises(ValueError, match="lacks"):
         discriminate(load_config(DiscriminateConfig, "discriminate_tiny", [f"videos={tmp_path / 'bad.npz'}"]),
                      RewardSource(MODEL, encode))
+
+
+def test_discriminate_through_two_ray_workers_equals_one_process(local_ray, tmp_path):
+    write_videos(tmp_path)
+    tiny = lambda out, *over: load_config(DiscriminateConfig, "discriminate_tiny", [
+        f"videos={tmp_path / 'videos.npz'}", f"out={tmp_path / out}", *over])
+    here = discriminate(tiny("here.md"), RewardSource(MODEL, encode), log=lambda s: None)
+    lines = []
+    there = discriminate(tiny("ray.md", "ray.workers=2"), RewardSource(MODEL, encode), log=lines.append)
+    assert there == here and len(here) == 8
+    assert (tmp_path / "ray.md").read_bytes() == (tmp_path / "here.md").read_bytes()
+    assert "[discriminate] 8 cells on 2 Ray worker(s) (local, 2 CPUs) (0/8 cells done)" in lines

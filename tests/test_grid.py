@@ -88,15 +88,7 @@ def slow_square(x, sleep, log):
     return x * x
 
 
-# ----------------------------------------------------------------------------- one local Ray
-
-
-@pytest.fixture(scope="module")
-def local_ray():
-    ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR", log_to_driver=False)
-    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
-    yield
-    ray.shutdown()
+# --------------------------------------------------------- one local Ray (local_ray: tests/conftest.py)
 
 
 def test_cells_run_after_their_dependencies_once_each_pinned_to_one_core(local_ray):

@@ -46,7 +46,7 @@ from a2a_jax.envs.metaworld.tasks import task_names
 from a2a_jax.envs.wrappers import action_repeat
 from a2a_jax.errors import MissingFileError
 from a2a_jax.eval.plan_tables import aggregate, grid_order, markdown, merge_rows, read_rows, write_rows, write_tables
-from a2a_jax.grid import Cell, GridConfig, run_grid
+from a2a_jax.grid import Cell, CellCache, GridConfig, run_grid
 from a2a_jax.parallel import device_mesh
 from a2a_jax.planning.codec import CODECS, animatediff_codec, sharded_codec, standin_codec, text_embedder
 from a2a_jax.planning.planner import OraclePlanner, PlanModel, VideoPlanner, closed_loop, sharded_plan_model
@@ -382,14 +382,12 @@ def resumed_cells(cfg: EvalPlanConfig, log: Callable[[str], None]) -> tuple[list
     return rows, done
 
 
-_RUNNER: list = []  # this process's [(EvalPlanConfig, PlanCells)]: one runner, kept across its cells
+_RUNNER = CellCache()  # this process's PlanCells of one EvalPlanConfig, kept across its cells
 
 
 def cell_runner(cfg: EvalPlanConfig) -> PlanCells:
     """This process's cell runner of ``cfg`` (its loaded models and compiled sampler kept across cells)."""
-    if not _RUNNER or _RUNNER[0][0] != cfg:
-        _RUNNER[:] = [(cfg, PlanCells(cfg))]
-    return _RUNNER[0][1]
+    return _RUNNER.get(cfg, lambda: PlanCells(cfg))
 
 
 def release_cell_runner() -> None:

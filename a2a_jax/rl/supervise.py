@@ -53,7 +53,7 @@ from a2a_jax.envs.base import BackendConfig, first_env, physics_backend
 from a2a_jax.envs.names import parse_task
 from a2a_jax.envs.registry import make_task_env, rl_tasks
 from a2a_jax.envs.wrappers import action_repeat
-from a2a_jax.grid import Cell, GridConfig, run_grid
+from a2a_jax.grid import Cell, CellCache, GridConfig, run_grid
 from a2a_jax.parallel import check_divisible, device_mesh, replicate, shard_batch
 from a2a_jax.progress import Progress
 from a2a_jax.rewards.source import RewardConfig, RewardSource, frame_render_config, reward_source_from_config
@@ -346,17 +346,14 @@ def _train_run(cfg, task, seed, run_dir, source, on_round) -> RunResult:
     return RunResult(run_dir, agent, replay, evals, start)
 
 
-_SOURCE: list = []  # this process's [(reward config, task, RewardSource)]: loaded once for the task's seeds
+_SOURCE = CellCache()  # this process's RewardSource of one (reward config, task): loaded once for the task's seeds
 
 
 def supervise_cell(cfg: SuperviseConfig, task: str, seed: int, log: Callable[[str], None]) -> dict:
     """One (task, seed) run, wherever it runs: its final evaluation row."""
     source = None
     if cfg.reward.source != "ground_truth":
-        if not _SOURCE or _SOURCE[0][:2] != (cfg.reward, task):
-            _SOURCE.clear()  # the last task's models go first
-            _SOURCE.append((cfg.reward, task, reward_source_from_config(cfg.reward, task, cfg.mesh())))
-        source = _SOURCE[0][2]
+        source = _SOURCE.get((cfg.reward, task), lambda: reward_source_from_config(cfg.reward, task, cfg.mesh()))
     res = train_run(cfg, task, seed, pathlib.Path(cfg.out_dir) / task / cfg.reward.method / f"seed_{seed}", source)
     return {"task": task, "seed": seed, "method": cfg.reward.method, **res.evals[-1]}
 
