@@ -1,8 +1,10 @@
 """Free-form generation and continued denoising for every adaptation mode (through
-composed_eps_fn + DDIM), and ``a2a fvd`` end to end on tiny models (stand-in codec, random I3D)."""
+composed_eps_fn + DDIM), and ``a2a fvd`` end to end on tiny models (stand-in codec, random I3D),
+the same through two Ray workers as in one process."""
 
 import dataclasses
 import json
+import pathlib
 
 import jax
 import jax.numpy as jnp
@@ -20,6 +22,7 @@ from a2a_jax.planning.codec import standin_codec, standin_text
 from a2a_jax.planning.planner import PlanModel
 from a2a_jax.train.indomain import IndomainTrainConfig
 
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 P = 8  # generated frames (I3D needs 1 + 8)
 SAMPLER = SamplerConfig(num_steps=2, guidance=None)
 TASKS = ("reach", "door-open")
@@ -213,6 +216,41 @@ def test_a2a_fvd_writes_the_paper_table_strips_and_resumes(fvd_setup, monkeypatc
     monkeypatch.setattr(vq, "VideoGenerator", no_generation)
     again = vq.run_fvd(load_config(vq.FvdConfig, "fvd_tiny", overrides), log=logs.append)
     assert again == table["fvd"]
+
+
+def test_a2a_fvd_through_two_ray_workers_equals_one_process(fvd_setup, local_ray):
+    """Two methods' continued denoising on a seen and an unseen task (2 real + 4 generated cells)
+    through two Ray workers: tables, features and strips byte-equal to ``a2a fvd`` in one process
+    that computes as a worker does (a worker's cores; on one, XLA's Eigen threads off: XLA's float32
+    rounding depends on its threads)."""
+    import os
+    import subprocess
+    import sys
+
+    from a2a_jax.eval.video_quality import FvdConfig, run_fvd
+    from a2a_jax.grid import single_thread_xla_flags, worker_cores
+
+    root, overrides = fvd_setup
+    run = root / "indomain"
+    over = [*overrides, "kinds=[continued]", "seen_tasks=[reach]", "unseen_tasks=[door-open]", "videos=2",
+            "methods=[{name: in-domain-only, mode: indomain, indomain: %s}, "
+            "{name: vanilla, mode: vanilla, large: %s, large_kind: indomain}]" % (run, run)]
+    cores, flags = worker_cores(2)[0], os.environ.get("XLA_FLAGS", "")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "XLA_FLAGS": single_thread_xla_flags(flags) if len(cores) == 1 else flags}
+    code = f"import os, sys; os.sched_setaffinity(0, {cores}); from a2a_jax.cli import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.run([sys.executable, "-c", code, "fvd", "config=fvd_tiny", *over, f"out_dir={root / 'fvd_here'}"],
+                          env=env, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = []
+    there = run_fvd(load_config(FvdConfig, "fvd_tiny", [*over, f"out_dir={root / 'fvd_ray'}", "ray.workers=2"]),
+                    log=lines.append)
+    assert there == json.loads((root / "fvd_here" / "fvd.json").read_text())["fvd"]
+    assert set(there["continued"]) == {"in-domain-only", "vanilla"}
+    files = lambda out: {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*"))
+                         if p.is_file() and p.name != ".lock"}
+    assert len(files(root / "fvd_here")) == 3 + 6 + 4  # tables, features, strips
+    assert files(root / "fvd_ray") == files(root / "fvd_here")  # byte for byte
+    assert "[fvd] 6 cells on 2 Ray worker(s) (local, 2 CPUs) (0/6 cells done)" in lines
 
 
 def test_a2a_fvd_refuses_missing_checkpoints_before_any_work(tmp_path):

@@ -15,9 +15,14 @@ float64).
 Outputs under ``out_dir``: ``fvd.{json,csv,md}`` (one table per generation kind, rows Seen /
 Unseen, columns the methods, as the paper), ``strips/<method>_<set>.png`` (rows: noised input,
 continued-denoising result, ground truth, for ``strip_videos`` clips) and ``features/``: the I3D
-features of every (kind, method, set) cell, written atomically when the cell is done; a rerun
-(``resume=true``) reuses the cells whose recorded settings match, so a killed run loses at
-most one cell.
+features of each method's videos per kind and set and of each set's real clips, written atomically
+when their cell is done; a rerun (``resume=true``) reuses the cells whose recorded settings match, so a
+killed run loses at most the cells it was running.
+
+The cells (``("real", set, frames)``: a set's real clips; ``(method, kind, set)``: a method's
+videos) run as one grid over ``ray`` (:mod:`a2a_jax.grid`, docs/cluster.md): in this process by
+default, or over Ray workers, a method's cells on one worker where possible (its models loaded
+once). Each cell returns its features; this process alone writes them, the scores and the tables.
 
 ``i3d.checkpoint`` must be a local I3D file (``ports.i3d``); it is checked before any model is
 loaded. ``i3d.random_init=true`` (tests, smoke runs) uses random weights and labels every
@@ -43,9 +48,9 @@ from a2a_jax.errors import MissingFileError
 from a2a_jax.eval.fvd import fvd_from_features
 from a2a_jax.eval.generate import ContinuedConfig, VideoGenerator
 from a2a_jax.eval.plan_success import PlanMethod, has_checkpoint, large_missing, load_method
+from a2a_jax.grid import Cell, CellCache, GridConfig, run_grid
 from a2a_jax.models.i3d import I3D, MIN_FRAMES, I3DConfig, extract_features, feature_fn, init_i3d_params
 from a2a_jax.pretrained import check_overrides
-from a2a_jax.progress import Progress
 from a2a_jax.prompts import prompt_table
 from a2a_jax.tables import markdown_table
 
@@ -84,6 +89,9 @@ class FvdConfig:
     seed: int = 0  # seeds video selection and noise
     out_dir: str = "outputs/fvd"  # tables, features and strips
     resume: bool = True  # reuse the per-cell features already in out_dir
+    # the feature cells over Ray workers (a2a_jax.grid, docs/cluster.md): e.g. ray.workers=2 on a 2-core CPU,
+    # ray.gpus_per_cell=1 (one worker per GPU), ray.address=HOST:6379 (a cluster); default: in this process
+    ray: GridConfig = GridConfig(workers=1)
 
 
 # --------------------------------------------------------------------------------- checks
@@ -243,65 +251,142 @@ def load_i3d_features(cfg: I3DLoadConfig):
     return feature_fn(*load_i3d(cfg.checkpoint, cfg.model))
 
 
-def run_fvd(cfg: FvdConfig, log: Callable[[str], None] = print) -> dict:
-    """Every method x kind x set (see the module docstring); returns ``table[kind][method][set]``."""
-    validate(cfg)
+# ------------------------------------------------------------------------------------ grid
+
+
+def fvd_sets(cfg: FvdConfig) -> dict[str, tuple[str, ...]]:
+    """The sets of the table and their tasks (``seen`` / ``unseen``; an empty one left out)."""
+    return {s: tasks for s, tasks in (("seen", cfg.seen_tasks), ("unseen", cfg.unseen_tasks)) if tasks}
+
+
+@dataclasses.dataclass(frozen=True)
+class FeatureSet:
+    """One ``features/<name>.npz`` of the table: the cell computing it and the digest of its settings."""
+
+    cell: Cell
+    name: str
+    digest: str
+
+
+def feature_sets(cfg: FvdConfig) -> list[FeatureSet]:
+    """Every feature set of ``cfg``'s table: the real clips of each set and length (cells
+    ``("real", set, frames)``), then each method's videos per kind and set (``(method, kind, set)``,
+    a method's cells in one group: its models stay loaded)."""
+    sets, lengths = fvd_sets(cfg), kind_frames(cfg)
+    base = {"demos": cfg.demos, "videos": cfg.videos, "seed": cfg.seed,
+            "i3d": to_dict(cfg.i3d), "tasks": {s: list(t) for s, t in sets.items()}}
+    out = [FeatureSet(Cell(("real", s, n), real_cell, (cfg, s, n)), f"real_{s}_{n}f", _digest({**base, "frames": n}))
+           for s in sets for n in sorted(set(lengths.values()))]
+    for method in cfg.methods:
+        for kind in cfg.kinds:
+            n = lengths[kind]
+            digest = _digest({**base, "frames": n, "method": to_dict(method), "kind": kind, "codec": cfg.codec,
+                              "sampler": to_dict(cfg.sampler), "continued": to_dict(cfg.continued)})
+            out += [FeatureSet(Cell((method.name, kind, s), generated_cell, (cfg, method, kind, s), group=method.name),
+                               f"{kind}_{method.name}_{s}", digest) for s in sets]
+    return out
+
+
+def score_pairs(cfg: FvdConfig) -> dict[tuple, tuple]:
+    """Each score's generated cell key -> the real cell key it is compared with, in table order."""
+    sets, lengths = fvd_sets(cfg), kind_frames(cfg)
+    return {(m.name, kind, s): ("real", s, lengths[kind]) for kind in cfg.kinds for m in cfg.methods for s in sets}
+
+
+def fvd_table(cfg: FvdConfig, scores: dict[tuple, float]) -> dict:
+    """``table[kind][method][set] = FVD`` of the scores in (keyed as :func:`score_pairs`), in table order."""
+    table = {k: {} for k in cfg.kinds}
+    for method, kind, s in score_pairs(cfg):
+        if (method, kind, s) in scores:
+            table[kind].setdefault(method, {})[s] = scores[method, kind, s]
+    return table
+
+
+_I3D = CellCache()  # this process's I3D feature function of one I3DLoadConfig
+_CLIPS = CellCache()  # the real clips of the last (set, frames) a cell of this process read
+_GENERATOR = CellCache()  # the VideoGenerator of the last (method, frames): one model copy in memory at a time
+
+
+def set_clips(cfg: FvdConfig, s: str, n: int) -> tuple[np.ndarray, list[str]]:
+    """Set ``s``'s real clips (videos, n, H, W, 3) uint8 and their tasks (this process's copy)."""
+    from a2a_jax.data.loaders import Demos
+
+    return _CLIPS.get((cfg, s, n), lambda: real_clips(Demos(cfg.demos), fvd_sets(cfg)[s], cfg.videos, n, cfg.seed))
+
+
+def real_cell(cfg: FvdConfig, s: str, n: int, log: Callable[[str], None]) -> np.ndarray:
+    """One ``("real", set, frames)`` cell, wherever it runs: the I3D features (videos, D) of the set's real clips."""
+    clips, tasks = set_clips(cfg, s, n)
+    log(f"[fvd] real {s}: {len(tasks)} clips of {n} frames over {list(fvd_sets(cfg)[s])}")
+    return extract_features(_I3D.get(cfg.i3d, lambda: load_i3d_features(cfg.i3d)), clips, cfg.i3d.batch_size)
+
+
+def generated_cell(cfg: FvdConfig, method: PlanMethod, kind: str, s: str, log: Callable[[str], None]) -> np.ndarray:
+    """One ``(method, kind, set)`` cell, wherever it runs: the I3D features (videos, D) of the method's
+    videos, one per real clip of the set; continued denoising writes the set's picture strip."""
     from imageio.v2 import imwrite
 
+    n = kind_frames(cfg)[kind]
+    clips, tasks = set_clips(cfg, s, n)
+    gen = _GENERATOR.get((cfg, method, n), lambda: VideoGenerator(method.composition(), *_models(cfg, method, n - 1),
+                                                                  cfg.sampler, cfg.continued))
+    key = jax.random.fold_in(jax.random.key(cfg.seed), KINDS.index(kind))
+    videos, noised = generate_videos(gen, kind, clips, tasks, cfg.batch_size, key,
+                                     lambda m: log(f"[fvd] {method.name} {kind} {s}: {m}"))
+    if noised is not None and cfg.strip_videos > 0:
+        k, strips = cfg.strip_videos, pathlib.Path(cfg.out_dir) / "strips"
+        strips.mkdir(exist_ok=True)
+        imwrite(strips / f"{method.name}_{s}.png", strip_image(noised[:k], videos[:k], clips[:k]))
+    return extract_features(_I3D.get(cfg.i3d, lambda: load_i3d_features(cfg.i3d)), videos, cfg.i3d.batch_size)
+
+
+def release_fvd_cells() -> None:
+    """Drops this process's I3D, real clips and generator once its grid is done."""
+    for cache in (_I3D, _CLIPS, _GENERATOR):
+        cache.clear()
+
+
+def run_fvd(cfg: FvdConfig, log: Callable[[str], None] = print) -> dict:
+    """Every method x kind x set (see the module docstring) as a grid of feature cells
+    (:func:`feature_sets`, :mod:`a2a_jax.grid`, ``cfg.ray``); the features and tables are written
+    here as each cell ends. Returns ``table[kind][method][set]``."""
+    validate(cfg)
     from a2a_jax.data.loaders import Demos
 
     out = pathlib.Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    Demos(cfg.demos)  # its manifest checked before any cell
     store = FeatureStore(out, cfg.resume)
-    features = load_i3d_features(cfg.i3d)
     note = RANDOM_I3D_NOTE if cfg.i3d.random_init else ""
-    demos = Demos(cfg.demos)
-    sets = {s: tasks for s, tasks in (("seen", cfg.seen_tasks), ("unseen", cfg.unseen_tasks)) if tasks}
-    lengths = kind_frames(cfg)
-    base = {"demos": cfg.demos, "videos": cfg.videos, "seed": cfg.seed,
-            "i3d": to_dict(cfg.i3d), "tasks": {s: list(t) for s, t in sets.items()}}
-    real, real_feats = {}, {}  # keyed by (set, frames)
-    for s, tasks in sets.items():
-        for n in sorted(set(lengths.values())):
-            real[s, n] = real_clips(demos, tasks, cfg.videos, n, cfg.seed)
-            digest = _digest({**base, "frames": n})
-            real_feats[s, n] = store.get(f"real_{s}_{n}f", digest)
-            if real_feats[s, n] is None:
-                real_feats[s, n] = extract_features(features, real[s, n][0], cfg.i3d.batch_size)
-                store.put(f"real_{s}_{n}f", digest, real_feats[s, n])
-            log(f"[fvd] real {s}: {len(real[s, n][1])} clips of {n} frames over {list(tasks)}")
-    table = {k: {} for k in cfg.kinds}
-    progress = Progress("fvd", len(cfg.methods) * len(cfg.kinds) * len(sets), unit="scores", emit=log)
-    for method in cfg.methods:
-        gen = None  # the generator of the last length asked for (one model copy in memory at a time)
-        for kind in cfg.kinds:
-            n = lengths[kind]
-            for s in sets:
-                digest = _digest({**base, "frames": n, "method": to_dict(method), "kind": kind, "codec": cfg.codec,
-                                  "sampler": to_dict(cfg.sampler), "continued": to_dict(cfg.continued)})
-                name = f"{kind}_{method.name}_{s}"
-                feats = store.get(name, digest)
-                if feats is None:
-                    progress.phase(f"generating {method.name} {kind} {s} videos")
-                    if gen is None or gen.clip_frames != n:
-                        gen = None  # frees the other length's models before these load
-                        gen = VideoGenerator(method.composition(), *_models(cfg, method, n - 1), cfg.sampler,
-                                             cfg.continued)
-                    clips, tasks = real[s, n]
-                    key = jax.random.fold_in(jax.random.key(cfg.seed), KINDS.index(kind))
-                    videos, noised = generate_videos(gen, kind, clips, tasks, cfg.batch_size, key,
-                                                     lambda m: log(f"[fvd] {method.name} {kind} {s}: {m}"))
-                    feats = extract_features(features, videos, cfg.i3d.batch_size)
-                    store.put(name, digest, feats)
-                    if noised is not None and cfg.strip_videos > 0:
-                        k = cfg.strip_videos
-                        (out / "strips").mkdir(exist_ok=True)
-                        imwrite(out / "strips" / f"{method.name}_{s}.png", strip_image(noised[:k], videos[:k], clips[:k]))
-                score = fvd_from_features(real_feats[s, n], feats)
-                table[kind].setdefault(method.name, {})[s] = score
-                progress.update(progress.done + 1, force=True, what=f"{method.name} {kind} {s}", FVD=round(score, 2))
-        write_tables(table, out, [m.name for m in cfg.methods], note)
-    log(write_tables(table, out, [m.name for m in cfg.methods], note))
+    names, pairs = [m.name for m in cfg.methods], score_pairs(cfg)
+    todo, features, scores = {}, {}, {}
+    for f in feature_sets(cfg):
+        kept = store.get(f.name, f.digest)
+        if kept is None:
+            todo[f.cell.key] = f
+        else:
+            features[f.cell.key] = kept
+
+    def add_scores() -> None:  # every score whose two feature sets are in, once
+        for gen, real in pairs.items():
+            if gen not in scores and gen in features and real in features:
+                scores[gen] = fvd_from_features(features[real], features[gen])
+
+    def on_done(cell: Cell, feats: np.ndarray) -> dict:
+        f = todo[cell.key]
+        store.put(f.name, f.digest, feats)
+        features[cell.key] = feats
+        add_scores()
+        write_tables(fvd_table(cfg, scores), out, names, note)
+        return {"FVD": round(scores[cell.key], 2)} if cell.key in scores else {}
+
+    add_scores()
+    try:
+        run_grid([f.cell for f in todo.values()], cfg.ray, on_done, tag="fvd", log=log, done_before=len(features))
+    finally:
+        release_fvd_cells()
+    table = fvd_table(cfg, scores)
+    log(write_tables(table, out, names, note))
     return table
 
 
