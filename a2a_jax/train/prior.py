@@ -74,7 +74,7 @@ from a2a_jax.train.indomain import (
     train,
 )
 
-DEFAULT_PRIOR = pathlib.Path(__file__).parent / "assets" / "prior"
+DEFAULT_PRIOR = pathlib.Path(__file__).parents[1] / "assets" / "prior"  # a2a_jax/assets/prior
 PARAMS_FILE, CONFIG_FILE, LOG_FILE = "params.msgpack", "prior.yaml", "metrics.csv"
 
 PRIOR_MODEL = IndomainUNetConfig(
