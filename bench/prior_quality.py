@@ -3,7 +3,7 @@
 motion, its wrong-caption self and the codec floor, and the acceptance verdict of a shipped
 prior. Collects the two held-out datasets under --out (resumed) and prints the tables.
 
-    python bench/prior_quality.py [--prior a2a_jax/assets/prior] [--corpus collect_corpus] \\
+    python bench/prior_quality.py [--prior a2a_jax/assets/prior] [--corpus collect_corpus_web] \\
         [--out outputs/prior_domain] [--episodes 3] [--clips 12] [--tasks door-close reach ...]
 """
 
@@ -23,7 +23,7 @@ def main() -> None:
     a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--prior", default=str(DEFAULT_PRIOR))
-    parser.add_argument("--corpus", default=PriorDomainConfig.corpus, help="the prior's corpus config (collect_corpus_web for one trained on it)")
+    parser.add_argument("--corpus", default=PriorDomainConfig.corpus, help="the prior's corpus config (the shipped prior's: collect_corpus_web; collect_corpus for one trained on the one-camera corpus)")
     parser.add_argument("--out", default="outputs/prior_domain", help="folder of the held-out datasets")
     parser.add_argument("--episodes", type=int, default=PriorDomainConfig.episodes, help="held-out episodes per task")
     parser.add_argument("--clips", type=int, default=12, help="clips per task")

@@ -52,7 +52,7 @@ HELDOUT_VIEW = ViewsConfig(looks=("web",), random_poses=1.0, lookat_jitter=0.0, 
 
 @dataclasses.dataclass(frozen=True)
 class PriorDomainConfig:
-    corpus: str = "collect_corpus"  # the collect config (name or path) of the prior's training corpus
+    corpus: str = "collect_corpus_web"  # the collect config (name or path) of the prior's training corpus (the shipped one's)
     tasks: tuple[str, ...] = ()  # () = the paper's 14 MetaWorld tasks (prior_tasks())
     seed: int = 1  # held-out episodes: another collection seed than the corpus'
     episodes: int = setting(3, min=1)  # expert episodes per task and dataset

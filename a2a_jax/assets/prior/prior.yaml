@@ -32,5 +32,5 @@ config:
   frame_size: 64
   codec_factor: 4
   text_len: 8
-step: 800
-params_sha256: d3cfe22f6fde4965576eb186ab9c8f4d1e6a1bf5ab2cb153e9ad68b78518d83c
+step: 1200
+params_sha256: dbaa7f5bea48b30ce4400c751c2b81a7c60b5287bd66b22b0483884a9e277f6c
