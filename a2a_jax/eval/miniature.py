@@ -564,8 +564,9 @@ def miniature_cells(cfg: MiniatureConfig, prior: str, todo_stages: Sequence[str]
                    "idm": Cell(("idm",), job_idm, (cfg,), demos),
                    "prior_finetuned": Cell(("prior_finetuned",), job_finetune, (cfg, prior), demos)}
     needs = lambda mode: tuple((s,) for s in method_needs(cfg, mode))
-    return ([Cell(("prior_domain", name), job_prior_domain, (cfg, prior, name)) for name in todo_domain]
-            + [stage_cells[s] for s in todo_stages]
+    return ([stage_cells[s] for s in todo_stages[:1]]  # the first stage (the demos) first: the other stages wait for it
+            + [Cell(("prior_domain", name), job_prior_domain, (cfg, prior, name)) for name in todo_domain]
+            + [stage_cells[s] for s in todo_stages[1:]]
             + [Cell(("plan", mode, task), job_plan, (cfg, prior, mode, task), needs(mode), f"plan {mode}")
                for mode, task in todo_cells]
             + [Cell(("scores", mode), job_scores, (cfg, prior, mode), needs(mode), f"scores {mode}")
