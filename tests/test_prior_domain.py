@@ -57,7 +57,7 @@ def test_heldout_datasets_are_another_seed_and_the_heldout_view_is_no_corpus_vie
     view = episode_view(held.views, "reach", 0, 1)
     p, d = free_pose(view.lookat, view.distance, view.azimuth, view.elevation)
     assert not view.camera and not near_indomain(p, d, 25, 0.2) and (view.azimuth, view.elevation) == (200.0, -25.0)
-    one_camera = heldout_configs(PriorDomainConfig(), tmp_path, 32)["own views"]
+    one_camera = heldout_configs(PriorDomainConfig(corpus="collect_corpus"), tmp_path, 32)["own views"]
     assert one_camera.render.camera == "corner3" and one_camera.render.web_look and one_camera.render.height == 32
     with pytest.raises(ConfigError, match="another"):
         heldout_configs(PriorDomainConfig(seed=0), tmp_path, 64)
