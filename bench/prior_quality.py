@@ -23,7 +23,9 @@ def main() -> None:
     a2a_jax.setup()  # XLA flags, compile cache, MUJOCO_GL: before JAX's first computation
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--prior", default=str(DEFAULT_PRIOR))
-    parser.add_argument("--corpus", default=PriorDomainConfig.corpus, help="the prior's corpus config (the shipped prior's: collect_corpus_web; collect_corpus for one trained on the one-camera corpus)")
+    parser.add_argument("--corpus", default=PriorDomainConfig.corpus,
+                        help="the prior's corpus config (the shipped prior's: collect_corpus_web; collect_corpus for one "
+                             "trained on the one-camera corpus)")
     parser.add_argument("--out", default="outputs/prior_domain", help="folder of the held-out datasets")
     parser.add_argument("--episodes", type=int, default=PriorDomainConfig.episodes, help="held-out episodes per task")
     parser.add_argument("--clips", type=int, default=12, help="clips per task")
