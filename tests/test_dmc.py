@@ -316,3 +316,33 @@ def test_action_repeat_sums_control_steps(humanoid_rollout):
     np.testing.assert_allclose(twice.reward, env.step(s0, a).reward + once.reward, rtol=1e-6)
     assert twice.steps.tolist() == [2] * N_ENVS and not twice.truncated.any()
     assert repeat.step(twice, a).truncated.all()  # 4 control steps = episode_length
+
+
+def test_action_repeat_keeps_the_wrapped_envs_reset_and_view():
+    """The wrapper is an Env whose reset is the wrapped env's own compiled one and whose default
+    view is the wrapped env's (DMC's tracking camera for Video-TADPoLe), not the base's."""
+    from a2a_jax.envs.base import Env, State
+
+    class Stub(Env):
+        name, obs_dim, action_dim, max_path_length = "stub", 2, 1, 10
+
+        def reset_one(self, key):
+            z = jnp.zeros(())
+            return State(data=None, obs=jnp.zeros(2), reward=z, success=z > 0, truncated=z > 0, nonfinite=z > 0,
+                         steps=jnp.zeros((), jnp.int32), info={}, task_vars={})
+
+        def step_one(self, state, action):
+            return state.replace(obs=state.obs + action[0], reward=jnp.ones(()), steps=state.steps + 1)
+
+        def render(self, state, config=None):
+            return np.zeros((state.obs.shape[0], 1, 1, 3), np.uint8)
+
+        def default_render_config(self):
+            return "the stub's view"
+
+    env = Stub()
+    repeat = action_repeat(env, 3)
+    assert isinstance(repeat, Env) and repeat.reset is env.reset
+    assert repeat.default_render_config() == "the stub's view" and repeat.obs_dim == 2
+    s = repeat.step(repeat.reset(jax.random.key(0), 2), jnp.full((2, 1), 0.5))
+    assert s.reward.tolist() == [3.0, 3.0] and s.steps.tolist() == [3, 3] and s.obs.tolist() == [[1.5, 1.5]] * 2

@@ -21,6 +21,7 @@ class ActionRepeat(Env):
             raise ValueError(f"action repeat must be >= 1, got {repeat}")
         self.env, self.repeat = env, repeat
         super().__init__()
+        self.reset = env.reset  # the wrapped env's compiled reset: a reset is the same with or without the repeat
 
     def reset_one(self, key: jax.Array) -> State:
         return self.env.reset_one(key)
@@ -44,6 +45,9 @@ class ActionRepeat(Env):
 
     def render(self, state: State, config=None):
         return self.env.render(state, config)
+
+    def default_render_config(self):
+        return self.env.default_render_config()
 
     def __getattr__(self, name):
         return getattr(self.env, name)
