@@ -388,8 +388,6 @@ def method_scores(cfg: MiniatureConfig, method: PlanMethod, demos, small_frames:
     return out
 
 
-
-
 def reference_errors(cfg: MiniatureConfig, codec, demos, clip_frames: int) -> dict:
     """The continued-denoising error's two references on the same real clips, per task:
     ``Codec round trip`` (the clip encoded and decoded: the floor any method's plan has) and
@@ -586,10 +584,11 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     prior_path, prior = resolve_prior(cfg)
     say = lambda m: log(f"[quickstart] {m}")
     domain_dir, domain_keys = out / "prior_domain", domain_settings(cfg.prior_domain, prior_path)
-    own_domain = saved_errors(domain_dir, domain_keys)
+    own_domain, domain_text = saved_errors(domain_dir, domain_keys), ""
     if own_domain is not None:
         say(f"reusing the prior's own-domain errors: {domain_dir / 'errors.json'}")
-        log(domain_report(cfg.prior_domain, prior, own_domain))
+        domain_text = domain_report(cfg.prior_domain, prior, own_domain)
+        log(domain_text)
     todo_domain = () if own_domain is not None else DATASETS
     own_domain = own_domain or {}
     settings = stage_settings(cfg, prior_path, prior, out)
@@ -622,12 +621,14 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     names = [METHODS[m] for m in cfg.methods]
 
     def on_done(cell: Cell, result) -> dict:
-        nonlocal rows
+        nonlocal rows, domain_text
         if cell.key[0] == "prior_domain":  # both datasets measured: kept, and the table printed
             own_domain[cell.key[1]] = result
             if len(own_domain) == len(DATASETS):
-                save_errors(domain_dir, domain_keys, {name: own_domain[name] for name in DATASETS})
-                log(domain_report(cfg.prior_domain, prior, own_domain))
+                measured = {name: own_domain[name] for name in DATASETS}
+                save_errors(domain_dir, domain_keys, measured)
+                domain_text = domain_report(cfg.prior_domain, prior, measured)
+                log(domain_text)
         elif cell.key[0] in stages:
             stages[cell.key[0]].mark(True)
         elif cell.key[0] == "plan":  # rows in the table's order (methods, then tasks), whichever cell ends first
@@ -649,7 +650,7 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     scores.update(reference_errors(cfg, prior.codec, Demos(out / "demos"), indomain_config(cfg, out).model.frames + 1))
     ev.mark(True)
     text = "\n\n".join([
-        domain_report(cfg.prior_domain, prior, {name: own_domain[name] for name in DATASETS}),
+        domain_text,
         "## Visual planning (closed loop)\n\n" + markdown(plan),
         paired_report(rows, cfg.seen_tasks, cfg.unseen_tasks, base=METHODS["indomain"],
                       methods=(METHODS["ipa"], METHODS["pa"]), claim=METHODS["ipa"]),
