@@ -68,19 +68,15 @@ def dreambooth(cfg, overrides: Sequence[str]) -> int:
 
 def eval_plan(cfg, overrides: Sequence[str]) -> int:
     from a2a_jax.eval.plan_success import evaluate
-    from a2a_jax.run_folder import output_lock
 
-    with output_lock(cfg.out_dir):
-        evaluate(cfg)
+    evaluate(cfg)  # out_dir: locked by the dispatcher (VERBS' out key)
     return 0
 
 
 def quickstart(cfg, overrides: Sequence[str]) -> int:
     from a2a_jax.eval.miniature import run_miniature
-    from a2a_jax.run_folder import output_lock
 
-    with output_lock(cfg.out_dir):
-        run_miniature(cfg)
+    run_miniature(cfg)  # out_dir: locked by the dispatcher (VERBS' out key)
     return 0
 
 
@@ -96,17 +92,15 @@ def discriminate(cfg, overrides: Sequence[str]) -> int:
     from a2a_jax.rewards.discriminate import discriminate
     from a2a_jax.run_folder import output_lock
 
-    with output_lock(pathlib.Path(cfg.out).parent):  # the folder of the table it writes
+    with output_lock(pathlib.Path(cfg.out).parent):  # the folder of the table it writes (out is a file: no VERBS out key)
         discriminate(cfg)
     return 0
 
 
 def fvd(cfg, overrides: Sequence[str]) -> int:
     from a2a_jax.eval.video_quality import run_fvd
-    from a2a_jax.run_folder import output_lock
 
-    with output_lock(cfg.out_dir):
-        run_fvd(cfg)
+    run_fvd(cfg)  # out_dir: locked by the dispatcher (VERBS' out key)
     return 0
 
 
