@@ -26,16 +26,22 @@ stage() {  # stage NAME COMMAND...
   echo "=== $name: exit ${PIPESTATUS[0]}"
 }
 
-train_prior() {  # the stand-in prior on the corpus latents in outputs/gpu (carry it), exported to $OUT/prior
-  # (PRIOR_ARGS: train-prior overrides). Stopped at its limit, it exports its newest checkpoint.
-  local run=/tmp/prior latents=outputs/gpu/corpus_latents.npz export=${OUT:-/tmp}/prior
+train_prior() {  # the stand-in prior on the corpus latents in $PRIOR_DIR (default outputs/gpu; carry it), exported to $OUT/prior
+  # (PRIOR_ARGS: train-prior overrides). Stopped at its limit, it exports its newest checkpoint. The run
+  # folder (newest checkpoint, log, config) comes back as $OUT/prior_run.tgz.NN (15 MB parts); carried
+  # back in $PRIOR_DIR, the next call resumes from it (add resume=true to PRIOR_ARGS).
+  local dir=${PRIOR_DIR:-outputs/gpu} run=/tmp/prior export=${OUT:-/tmp}/prior
+  local latents=$dir/corpus_latents.npz
+  if ls $dir/prior_run.tgz.* >/dev/null 2>&1; then cat $dir/prior_run.tgz.* | tar xz -C /tmp; fi
   stage prior python3 -m a2a_jax.cli train-prior out_dir=$run latents=$latents export=$export ${PRIOR_ARGS:-}
-  if [ ! -f "$export/params.msgpack" ] && [ -d $run/checkpoints ]; then
-    local last; last=$(ls $run/checkpoints | grep -E '^[0-9]+$' | sort -n | tail -1)
-    LIMIT_prior=120 stage prior-export python3 -m a2a_jax.cli train-prior out_dir=$run latents=$latents export=$export \
-      ${PRIOR_ARGS:-} resume=true steps=$last
+  local last; last=$(ls $run/checkpoints 2>/dev/null | grep -E '^[0-9]+$' | sort -n | tail -1)
+  if [ ! -f "$export/params.msgpack" ] && [ -n "$last" ]; then
+    LIMIT_prior_export=120 stage prior-export python3 -m a2a_jax.cli train-prior out_dir=$run latents=$latents \
+      export=$export ${PRIOR_ARGS:-} resume=true steps=$last
   fi
   cp $run/metrics.csv $LOGS/prior_metrics.csv 2>/dev/null || true
+  [ -n "$last" ] && tar czf - -C /tmp --exclude=prior/tb --exclude='*tmp*' \
+    $(cd /tmp && ls -d prior/* | grep -v '^prior/checkpoints$') prior/checkpoints/$last | split -b 15M -d - $LOGS/prior_run.tgz.
 }
 
 run_stage() {
