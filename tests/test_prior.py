@@ -181,11 +181,13 @@ def test_tiny_prior_trains_on_the_corpus_with_a_falling_loss_and_finetunes(corpu
     cfg = PriorTrainConfig(prior=TINY, corpus=str(corpus), clips=64, steps=60, batch_size=8, out_dir=str(tmp_path / "run"),
                            log_every=20, ckpt_every=60, sample_every=0,
                            optim=dataclasses.replace(PriorTrainConfig().optim, lr=1e-3))
-    train_prior(cfg)
+    train_prior(cfg, ("steps=30", "out_dir=x", "steps=60"))  # the README records a repeated key's last value
     rows = np.genfromtxt(tmp_path / "run" / "prior" / "metrics.csv", delimiter=",", names=True)
     assert list(rows["step"]) == [20, 40, 60] and rows["loss"][-1] < 0.7 * rows["loss"][0], rows
     loaded = load_prior(tmp_path / "run" / "prior")
-    assert loaded.step == 60 and "a2a train-prior" in (tmp_path / "run" / "prior" / "README.md").read_text()
+    readme = (tmp_path / "run" / "prior" / "README.md").read_text()
+    assert loaded.step == 60 and "a2a train-prior" in readme and f"the corpus `{corpus}`" in readme
+    assert "a2a train-prior steps=60\n" in readme and "out_dir" not in readme
     mid = export_checkpoint(tmp_path / "run", tmp_path / "at60")  # newest checkpoint = the exported step
     again = load_prior(tmp_path / "at60")
     assert again.config == TINY and again.step == 60 and (tmp_path / "at60" / "metrics.csv").is_file()

@@ -292,15 +292,14 @@ def indomain_train_config(cfg: PriorTrainConfig) -> IndomainTrainConfig:
         ckpt_every=cfg.ckpt_every, keep_checkpoints=2, sample_every=cfg.sample_every)
 
 
-REPRODUCE = """# The shipped stand-in prior
+REPRODUCE = """# A stand-in prior
 
 Trained by
 
-    a2a collect config=collect_corpus
     a2a train-prior{overrides}
 
-on the corpus `outputs/corpus` ({episodes} episodes of {tasks} tasks); step {step}. `metrics.csv` is
-its training log (step, loss, grad_norm, steps_per_s). Load it with `a2a_jax.train.prior.load_prior()`.
+on {source} ({episodes} episodes of {tasks} tasks); step {step}. `metrics.csv` is its training log
+(step, loss, grad_norm, steps_per_s). Load it with `a2a_jax.train.prior.load_prior(<this folder>)`.
 """
 
 
@@ -324,9 +323,11 @@ def train_prior(cfg: PriorTrainConfig, overrides: Sequence[str] = ()) -> Prior:
     save_prior(prior, export)
     shutil.copyfile(run_dir / LOG_FILE, export / LOG_FILE)
     local = ("resume=", "config=", "out_dir=", "export=", "latents=", "corpus=")  # where, not what
-    shown = "".join(f" {o}" for o in overrides if not o.startswith(local))
+    last = {o.split("=", 1)[0]: o for o in overrides if not o.startswith(local)}  # a repeated key: its last value
+    source = f"the corpus latents `{latents_path}`" if cfg.latents else f"the corpus `{cfg.corpus}`"
     (export / "README.md").write_text(REPRODUCE.format(
-        overrides=shown, episodes=len(episodes["length"]), tasks=len(set(episodes["task"])), step=prior.step))
+        overrides="".join(f" {o}" for o in last.values()), source=source, episodes=len(episodes["length"]),
+        tasks=len(set(episodes["task"])), step=prior.step))
     print(f"[prior] exported step {prior.step} to {export}")
     return prior
 
