@@ -13,6 +13,7 @@ BENCH = pathlib.Path(__file__).resolve().parent.parent / "bench"
 SCRIPTS = sorted(p.name for p in BENCH.glob("*.py") if '__name__ == "__main__"' in p.read_text())
 # the cheap ones at their smallest size: script -> arguments, a string its output must hold
 TINY_RUNS = {
+    "call_path.py": (["--sources", "ground_truth"], "back up a layer"),
     "dmc_divergence.py": (["--starts", "1", "--steps", "2"], "|"),
     "metaworld_divergence.py": (["--tasks", "reach", "--seeds", "1", "--steps", "2"], "|"),
 }
