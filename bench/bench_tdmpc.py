@@ -138,18 +138,16 @@ def time_loop(cfg: SuperviseConfig, task: str, source, rounds: int) -> tuple[flo
     """(agent steps/s of the rounds after the first, seconds of one evaluation after its warm-up)."""
     import json
 
-    from a2a_jax.envs.registry import make_task_env
-    from a2a_jax.rl.supervise import evaluate
+    from a2a_jax.rl.supervise import evaluate, run_parts
 
     cfg = dataclasses.replace(cfg, train_steps=rounds * cfg.steps_per_round, ckpt_every=10**6, gif_episodes=0,
                               tdmpc=dataclasses.replace(cfg.tdmpc, seed_steps=0, horizon_init=cfg.tdmpc.horizon))
+    parts = run_parts(cfg, task, cfg.mesh(), source)
     with tempfile.TemporaryDirectory() as tmp:
-        res = train_run(cfg, task, 0, pathlib.Path(tmp) / "run", source)
+        res = train_run(cfg, task, 0, pathlib.Path(tmp) / "run", parts)
         rows = [json.loads(x) for x in (res.run_dir / "metrics.jsonl").read_text().splitlines()]
-    env = make_task_env(task)
-    told = tdmpc.TOLD(cfg.tdmpc, int(res.replay.obs.shape[-1]), env.action_dim)
     t = time.perf_counter()
-    evaluate(env, told, res.agent.params, cfg, jax.random.key(1), cfg.train_steps)  # warm (compiled in the run)
+    evaluate(cfg, parts, res.agent.params, jax.random.key(1), cfg.train_steps)  # warm (compiled in the run)
     eval_s = time.perf_counter() - t
     return float(np.mean([r["steps_per_s"] for r in rows[1:]])), eval_s
 

@@ -145,7 +145,7 @@ def test_tadpole_rewards_enter_the_replay_buffer(tmp_path):
     from a2a_jax.diffusion.schedule import make_schedule
     from a2a_jax.rewards.source import RewardSource
     from a2a_jax.rewards.tadpole import RewardModel, episode_rewards, resolve_noise_level
-    from a2a_jax.rl.supervise import _frame_fn
+    from a2a_jax.rl.supervise import _frame_fn, run_parts
 
     def encode(frames):  # (B, 16, 16, 3) uint8 -> (B, 4, 4, 4)
         x = jnp.asarray(frames, jnp.float32) / 127.5 - 1.0
@@ -160,7 +160,7 @@ def test_tadpole_rewards_enter_the_replay_buffer(tmp_path):
     over = ["train_steps=200", "tdmpc.seed_steps=1000", "reward.source=tadpole", "reward.tadpole.context_window=4",
             "reward.tadpole.stride=2", "eval_episodes=2", "gif_episodes=0"]
     cfg = load_config(SuperviseConfig, "tdmpc_tiny", over)
-    res = train_run(cfg, "pointmass", 5, tmp_path / "tad", source)
+    res = train_run(cfg, "pointmass", 5, tmp_path / "tad", run_parts(cfg, "pointmass", cfg.mesh(), source))
     env = make_task_env("pointmass")
     told = tdmpc.TOLD(cfg.tdmpc, 6, 2)
     key = jax.random.split(jax.random.key(5))[1]

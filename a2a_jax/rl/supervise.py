@@ -57,7 +57,7 @@ from a2a_jax.grid import Cell, CellCache, GridConfig, run_grid
 from a2a_jax.parallel import check_divisible, device_mesh, replicate, shard_batch
 from a2a_jax.progress import Progress
 from a2a_jax.rewards.source import RewardConfig, RewardSource, frame_render_config, reward_source_from_config
-from a2a_jax.rewards.tadpole import episode_rewards, resolve_noise_level
+from a2a_jax.rewards.tadpole import TadpoleConfig, episode_rewards, resolve_noise_level
 from a2a_jax.rl import tdmpc
 from a2a_jax.run_folder import atomic_write_text, jsonl_append, jsonl_keep, output_lock
 from a2a_jax.train_loop import Hooks, train_loop
@@ -161,15 +161,12 @@ def run_episodes(env, told: tdmpc.TOLD, params, key, *, n_envs: int, length: int
     return out
 
 
-def evaluate(env, told, params, cfg: SuperviseConfig, key, step: int, gif_envs: int = 0,
-             mesh: Mesh | None = None) -> dict[str, Any]:
-    """Success rate (%) at the last step, success at any step (%), mean ground-truth return."""
-    from ports.render import RenderConfig
-
-    gif_config = RenderConfig(height=cfg.gif_size, width=cfg.gif_size) if parse_task(cfg.tasks[0]).suite == "metaworld" else None
-    ep = run_episodes(env, told, params, key, n_envs=cfg.eval_episodes, length=cfg.episode_length,
-                      repeat=cfg.action_repeat, step=step, eval_mode=True, gif_envs=gif_envs, gif_config=gif_config,
-                      mesh=mesh)
+def evaluate(cfg: SuperviseConfig, parts: RunParts, params, key, step: int, gif_envs: int = 0) -> dict[str, Any]:
+    """Success rate (%) at the last step, success at any step (%), mean ground-truth return of
+    ``cfg.eval_episodes`` planned episodes; ``gif`` (L+1, g, H, W, 3) of the first ``gif_envs``."""
+    ep = run_episodes(parts.env, parts.told, params, key, n_envs=cfg.eval_episodes, length=cfg.episode_length,
+                      repeat=cfg.action_repeat, step=step, eval_mode=True, gif_envs=gif_envs,
+                      gif_config=parts.gif_config, mesh=parts.mesh)
     success = np.asarray(ep["success"])
     out = {"step": step, "success_rate": 100.0 * float(success[:, -1].mean()),
            "success_any": 100.0 * float(success.max(1).mean()), "return": float(np.asarray(ep["reward"]).sum(1).mean())}
@@ -181,6 +178,40 @@ def evaluate(env, told, params, cfg: SuperviseConfig, key, step: int, gif_envs: 
 # ---------------------------------------------------------------------------------- a run
 
 
+@dataclasses.dataclass(frozen=True)
+class RunParts:
+    """What one (task, seed) run is made of, each part built once at the run's entry from its own
+    section of the config (:func:`run_parts`) and handed down to its rounds and evaluations."""
+
+    mesh: Mesh  # devices: envs, episodes and update batches split over it, the agent replicated
+    env: Any  # physics: the task's batched env
+    told: tdmpc.TOLD  # tdmpc, at the env's obs_dim and action_dim
+    gif_config: Any  # gif_size: ports.render.RenderConfig of the evaluation GIFs (None: the env's own view)
+    source: RewardSource | None = None  # reward: the TADPoLe model and frame encoder (None: ground truth)
+    frame_fn: Callable | None = None  # reward.frames: state (N, ...) -> latents (N, h, w, 4) of the scored frames
+    tadpole: TadpoleConfig | None = None  # reward.tadpole, its noise level resolved for the task and mode
+
+
+def _frame_fn(env, source: RewardSource, cfg: SuperviseConfig) -> Callable:
+    """``state (N, ...) -> latents (N, h, w, 4)``: ``env``'s frames of ``cfg.reward.frames`` encoded by ``source``."""
+    render_cfg = frame_render_config(cfg.reward.frames, env)
+    return lambda state: source.encode(env.render(state, render_cfg))
+
+
+def run_parts(cfg: SuperviseConfig, task: str, mesh: Mesh, source: RewardSource | None = None) -> RunParts:
+    """The parts of a run on ``task`` over ``mesh`` (``cfg.mesh()``) with the reward ``source``
+    (built for that mesh; None: the env's ground-truth reward)."""
+    from ports.render import RenderConfig
+
+    env = make_task_env(task, cfg.physics)
+    told = tdmpc.TOLD(cfg.tdmpc, env.obs_dim, env.action_dim)
+    gif_config = RenderConfig(height=cfg.gif_size, width=cfg.gif_size) if parse_task(task).suite == "metaworld" else None
+    if source is None:
+        return RunParts(mesh, env, told, gif_config)
+    return RunParts(mesh, env, told, gif_config, source, _frame_fn(env, source, cfg),
+                    resolve_noise_level(cfg.reward.tadpole, task, cfg.reward.composition.mode))
+
+
 @dataclasses.dataclass
 class RunResult:
     run_dir: pathlib.Path
@@ -190,46 +221,19 @@ class RunResult:
     start_round: int
 
 
-def _frame_fn(env, source: RewardSource | None, cfg: SuperviseConfig):
-    if source is None:
-        return None
-    render_cfg = frame_render_config(cfg.reward.frames, env)
-    return lambda state: source.encode(env.render(state, render_cfg))
-
-
 # the fields that change what round r computes (the resume rule of a2a_jax.checkpoints)
 RESUME_MUST_MATCH = ("tdmpc", "reward", "physics", "n_envs", "episode_length", "action_repeat", "max_buffer_size", "train_steps")
 
 
-@dataclasses.dataclass(frozen=True)
-class RunContext:
-    """What every round of one (task, seed) run shares."""
-
-    cfg: SuperviseConfig
-    task: str
-    env: Any
-    told: tdmpc.TOLD
-    key: jax.Array
-    mesh: Mesh
-    source: RewardSource | None
-    frame_fn: Callable | None
-    tadpole_cfg: Any
-
-
-def fresh_run(cfg: SuperviseConfig, task: str, seed: int, source: RewardSource | None) -> tuple[RunContext, dict]:
-    """The run's context and its fresh state ``{"agent", "replay", "progress"}`` (replicated on the mesh)."""
-    mesh = cfg.mesh()
-    env = make_task_env(task, cfg.physics)
+def fresh_run(cfg: SuperviseConfig, parts: RunParts, seed: int) -> tuple[jax.Array, dict]:
+    """The run's key (of its rounds) and its fresh state ``{"agent", "replay", "progress"}``
+    (replicated on ``parts.mesh``)."""
     k_init, key = jax.random.split(jax.random.key(seed))
-    state0 = env.reset(jax.random.key(0), 1)
-    told = tdmpc.TOLD(cfg.tdmpc, int(state0.obs.shape[-1]), env.action_dim)
-    capacity = cfg.buffer_capacity
-    state = {"agent": replicate(tdmpc.init_agent(told, k_init), mesh),
-             "replay": replicate(tdmpc.init_replay(capacity, told.obs_dim, told.action_dim), mesh),
-             "progress": {"round": jnp.zeros((), jnp.int32), "updates": jnp.zeros((), jnp.int32)}}
-    ctx = RunContext(cfg, task, env, told, key, mesh, source, _frame_fn(env, source, cfg),
-                     resolve_noise_level(cfg.reward.tadpole, task, cfg.reward.composition.mode))
-    return ctx, state
+    told = parts.told
+    learner = {"agent": tdmpc.init_agent(told, k_init),
+               "replay": tdmpc.init_replay(cfg.buffer_capacity, told.obs_dim, told.action_dim)}
+    progress = {"round": jnp.zeros((), jnp.int32), "updates": jnp.zeros((), jnp.int32)}
+    return key, {**replicate(learner, parts.mesh), "progress": progress}
 
 
 def round_keys(key: jax.Array, r: int) -> jax.Array:
@@ -237,23 +241,24 @@ def round_keys(key: jax.Array, r: int) -> jax.Array:
     return jax.random.split(jax.random.fold_in(key, r), 4)
 
 
-def train_round(ctx: RunContext, agent, replay, updates: int, r: int):
-    """Round ``r``: episodes, their rewards into the replay buffer, then TD-MPC updates up to the
-    collected agent steps. Returns ``(agent, replay, updates, row)`` (``row``: the round's metrics,
-    TD-MPC's among them once it updates, from agent step ``tdmpc.seed_steps`` on)."""
-    cfg, per_round = ctx.cfg, ctx.cfg.steps_per_round
+def train_round(cfg: SuperviseConfig, parts: RunParts, key: jax.Array, agent, replay, updates: int, r: int):
+    """Round ``r`` of the run of ``key``: episodes, their rewards into the replay buffer, then
+    TD-MPC updates up to the collected agent steps. Returns ``(agent, replay, updates, row)``
+    (``row``: the round's metrics, TD-MPC's among them once it updates, from agent step
+    ``tdmpc.seed_steps`` on)."""
+    per_round = cfg.steps_per_round
     step = r * per_round
-    k_ep, k_reward, k_update, _ = round_keys(ctx.key, r)
-    ep = run_episodes(ctx.env, ctx.told, agent.params, k_ep, n_envs=cfg.n_envs, length=cfg.episode_length,
+    k_ep, k_reward, k_update, _ = round_keys(key, r)
+    ep = run_episodes(parts.env, parts.told, agent.params, k_ep, n_envs=cfg.n_envs, length=cfg.episode_length,
                       repeat=cfg.action_repeat, step=step, eval_mode=False,
-                      random_actions=step < cfg.tdmpc.seed_steps, frame_fn=ctx.frame_fn, mesh=ctx.mesh)
-    if ctx.source is None:
+                      random_actions=step < cfg.tdmpc.seed_steps, frame_fn=parts.frame_fn, mesh=parts.mesh)
+    if parts.source is None:
         reward = ep["reward"]
     else:
-        reward = episode_rewards(ctx.source.model, ctx.tadpole_cfg, ep["latents"], ep["success"], k_reward, ctx.mesh)
+        reward = episode_rewards(parts.source.model, parts.tadpole, ep["latents"], ep["success"], k_reward, parts.mesh)
     tdmpc.check_capacity(replay, per_round)
     replay = tdmpc.add_episodes(replay, ep["obs"], ep["action"], reward, horizon=cfg.tdmpc.horizon)
-    replay = replicate(replay, ctx.mesh)  # the new rows came split over the mesh
+    replay = replicate(replay, parts.mesh)  # the new rows came split over the mesh
     collected = step + per_round
     metrics: dict[str, Any] = {}
     if collected >= cfg.tdmpc.seed_steps:
@@ -263,8 +268,8 @@ def train_round(ctx: RunContext, agent, replay, updates: int, r: int):
                              f"at agent step {collected}, fewer than batch_size {cfg.tdmpc.batch_size}: raise "
                              "tdmpc.seed_steps or lower tdmpc.batch_size")
         while updates < collected:
-            agent, replay, metrics = tdmpc.update(ctx.told, agent, replay, jax.random.fold_in(k_update, updates),
-                                                  num_updates=per_round, mesh=ctx.mesh)
+            agent, replay, metrics = tdmpc.update(parts.told, agent, replay, jax.random.fold_in(k_update, updates),
+                                                  num_updates=per_round, mesh=parts.mesh)
             updates += per_round
     row = {"step": collected, "round": r, "episode_reward": float(jnp.mean(reward.sum(1))),
            "episode_gt_reward": float(jnp.mean(ep["reward"].sum(1))),
@@ -278,17 +283,19 @@ def _write_gif(path: pathlib.Path, gif: np.ndarray) -> None:
     write_video(str(path), np.concatenate(list(gif.transpose(1, 0, 2, 3, 4)), 2), 20)
 
 
-def train_run(cfg: SuperviseConfig, task: str, seed: int, run_dir: pathlib.Path, source: RewardSource | None = None,
+def train_run(cfg: SuperviseConfig, task: str, seed: int, run_dir: pathlib.Path, parts: RunParts | None = None,
               on_round: Callable[[int], None] | None = None) -> RunResult:
-    """Trains (or resumes) one seed on one task, holding ``run_dir``'s lock; see the module docstring."""
-    if cfg.reward.source == "tadpole" and source is None:
-        raise ValueError("reward source 'tadpole' needs a RewardSource (model + frame encoder)")
+    """Trains (or resumes) one seed on one task from its ``parts`` (default: built here, the
+    ground-truth reward), holding ``run_dir``'s lock; see the module docstring."""
+    parts = run_parts(cfg, task, cfg.mesh()) if parts is None else parts
+    if cfg.reward.source == "tadpole" and parts.source is None:
+        raise ValueError("reward source 'tadpole' needs a RewardSource (model + frame encoder) in its RunParts")
     with output_lock(run_dir):
-        return _train_run(cfg, task, seed, run_dir, source, on_round)
+        return _train_run(cfg, task, seed, run_dir, parts, on_round)
 
 
-def _train_run(cfg, task, seed, run_dir, source, on_round) -> RunResult:
-    ctx, state = fresh_run(cfg, task, seed, source)
+def _train_run(cfg, task, seed, run_dir, parts: RunParts, on_round) -> RunResult:
+    key, state = fresh_run(cfg, parts, seed)
     store = Checkpoints(run_dir, cfg.keep_checkpoints)
     latest = resume(store, cfg, must_match=RESUME_MUST_MATCH, tag="supervise")
     if latest is not None:
@@ -305,7 +312,7 @@ def _train_run(cfg, task, seed, run_dir, source, on_round) -> RunResult:
     t_last = [time.perf_counter()]
 
     def step_fn(run, rounds_done: int):  # run: (agent, replay, updates); rounds_done = r + 1 after round r
-        agent, replay, updates, row = train_round(ctx, *run, rounds_done - 1)
+        agent, replay, updates, row = train_round(cfg, parts, key, *run, rounds_done - 1)
         return (agent, replay, updates), row
 
     def log(rounds_done: int, row: dict) -> None:
@@ -318,9 +325,8 @@ def _train_run(cfg, task, seed, run_dir, source, on_round) -> RunResult:
     def report(rounds_done: int, run) -> None:  # evaluations, before the round's checkpoint
         collected, last = rounds_done * per_round, rounds_done == cfg.rounds
         if last or collected // cfg.eval_every > (collected - per_round) // cfg.eval_every:
-            k_eval = round_keys(ctx.key, rounds_done - 1)[3]
-            ev = evaluate(ctx.env, ctx.told, run[0].params, cfg, k_eval, collected,
-                          gif_envs=cfg.gif_episodes if last else 0, mesh=ctx.mesh)
+            k_eval = round_keys(key, rounds_done - 1)[3]
+            ev = evaluate(cfg, parts, run[0].params, k_eval, collected, gif_envs=cfg.gif_episodes if last else 0)
             gif = ev.pop("gif", None)
             if gif is not None:
                 _write_gif(run_dir / f"rollout_{collected}.gif", gif)
@@ -350,12 +356,16 @@ _SOURCE = CellCache()  # this process's RewardSource of one (reward config, task
 
 
 def supervise_cell(cfg: SuperviseConfig, task: str, seed: int, log: Callable[[str], None]) -> dict:
-    """One (task, seed) run, wherever it runs: its final evaluation row."""
+    """One (task, seed) run, wherever it runs, its parts built here once (the mesh, then the
+    reward source on it, then :func:`run_parts`): its final evaluation row."""
+    mesh = cfg.mesh()
     source = None
     if cfg.reward.source != "ground_truth":
-        source = _SOURCE.get((cfg.reward, task), lambda: reward_source_from_config(cfg.reward, task, cfg.mesh()))
-    res = train_run(cfg, task, seed, pathlib.Path(cfg.out_dir) / task / cfg.reward.method / f"seed_{seed}", source)
-    return {"task": task, "seed": seed, "method": cfg.reward.method, **res.evals[-1]}
+        source = _SOURCE.get((cfg.reward, task), lambda: reward_source_from_config(cfg.reward, task, mesh))
+    method = cfg.reward.method
+    res = train_run(cfg, task, seed, pathlib.Path(cfg.out_dir) / task / method / f"seed_{seed}",
+                    run_parts(cfg, task, mesh, source))
+    return {"task": task, "seed": seed, "method": method, **res.evals[-1]}
 
 
 def supervise(cfg: SuperviseConfig) -> list[dict]:
