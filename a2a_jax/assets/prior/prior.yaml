@@ -32,5 +32,5 @@ config:
   frame_size: 64
   codec_factor: 4
   text_len: 8
-step: 1200
-params_sha256: dbaa7f5bea48b30ce4400c751c2b81a7c60b5287bd66b22b0483884a9e277f6c
+step: 18000
+params_sha256: 885bc436f26a1018bec145bbffb763acc3ab82516dff4ccc8a6a57e3d79b9376
