@@ -144,8 +144,8 @@ def test_tadpole_rewards_enter_the_replay_buffer(tmp_path):
     buffer holds exactly the rewards of the recorded episodes' windows (not the env's reward)."""
     from a2a_jax.diffusion.schedule import make_schedule
     from a2a_jax.rewards.source import RewardSource
-    from a2a_jax.rewards.tadpole import RewardModel, episode_rewards, resolve_noise_level
-    from a2a_jax.rl.supervise import _frame_fn, run_parts
+    from a2a_jax.rewards.tadpole import RewardModel, episode_rewards
+    from a2a_jax.rl.supervise import run_parts
 
     def encode(frames):  # (B, 16, 16, 3) uint8 -> (B, 4, 4, 4)
         x = jnp.asarray(frames, jnp.float32) / 127.5 - 1.0
@@ -160,17 +160,16 @@ def test_tadpole_rewards_enter_the_replay_buffer(tmp_path):
     over = ["train_steps=200", "tdmpc.seed_steps=1000", "reward.source=tadpole", "reward.tadpole.context_window=4",
             "reward.tadpole.stride=2", "eval_episodes=2", "gif_episodes=0"]
     cfg = load_config(SuperviseConfig, "tdmpc_tiny", over)
-    res = train_run(cfg, "pointmass", 5, tmp_path / "tad", run_parts(cfg, "pointmass", cfg.mesh(), source))
-    env = make_task_env("pointmass")
-    told = tdmpc.TOLD(cfg.tdmpc, 6, 2)
+    parts = run_parts(cfg, "pointmass", cfg.mesh(), source)
+    res = train_run(cfg, "pointmass", 5, tmp_path / "tad", parts)
+    assert (parts.told.obs_dim, parts.told.action_dim) == (6, 2)
     key = jax.random.split(jax.random.key(5))[1]
     k_ep, k_reward = jax.random.split(jax.random.fold_in(key, 0), 4)[:2]
-    ep = run_episodes(env, told, res.agent.params, k_ep, n_envs=4, length=50, repeat=1, step=0, eval_mode=False,
-                      random_actions=True, frame_fn=_frame_fn(env, source, cfg))
+    ep = run_episodes(parts.env, parts.told, res.agent.params, k_ep, n_envs=4, length=50, repeat=1, step=0,
+                      eval_mode=False, random_actions=True, frame_fn=parts.frame_fn)
     assert ep["latents"].shape == (4, 51, 4, 4, 4)
-    tad = resolve_noise_level(cfg.reward.tadpole, "pointmass", cfg.reward.composition.mode)
-    assert tad.noise_level == 700
-    want = episode_rewards(model, tad, ep["latents"], ep["success"], k_reward)
+    assert parts.tadpole.noise_level == 700
+    want = episode_rewards(model, parts.tadpole, ep["latents"], ep["success"], k_reward)
     got = np.asarray(res.replay.reward[:200]).reshape(4, 50)
     np.testing.assert_allclose(got, np.asarray(want), rtol=1e-6)
     assert not np.allclose(got, np.asarray(ep["reward"]))
