@@ -14,7 +14,7 @@ python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upg
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 MUJOCO_GL=egl
 export __EGL_VENDOR_LIBRARY_FILENAMES=/usr/local/nvidia/share/glvnd/egl_vendor.d/10_nvidia.json
 python3 -c "import jax; print(jax.__version__, jax.devices())"
-python3 -m pip list 2>/dev/null | grep -i -E "^(jax|jaxlib|flax|optax|orbax|torch|diffusers|transformers|peft|mujoco|numpy) " | tr -s ' ' | paste -sd ' ' 
+python3 -m pip list 2>/dev/null | grep -i -E "^(jax|jaxlib|flax|optax|orbax|torch|diffusers|transformers|peft|mujoco|numpy|ray|grpcio|protobuf|msgpack) " | tr -s ' ' | paste -sd ' ' 
 LOGS=${OUT:-/tmp}
 LIMIT=${STAGE_LIMIT:-280}
 
