@@ -197,4 +197,4 @@ def test_tiny_prior_trains_on_the_corpus_with_a_falling_loss_and_finetunes(corpu
     assert tuned.step == 64
     moved = [float(np.abs(np.asarray(a) - np.asarray(b)).max()) for a, b in
              zip(jax.tree.leaves(tuned.params), jax.tree.leaves(loaded.params))]
-    assert max(moved) > 0
+    assert 0 < max(moved) < 0.01, max(moved)  # 4 AdamW steps of lr 1e-4 from the prior's weights, not from an init

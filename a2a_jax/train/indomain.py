@@ -57,7 +57,7 @@ from a2a_jax.models.indomain_unet import (
     net_fn,
     param_count,
 )
-from a2a_jax.parallel import batch_sharding, check_divisible, device_mesh, replicate
+from a2a_jax.parallel import batch_sharding, check_divisible, device_mesh, replicate, replicated
 from a2a_jax.run_folder import output_lock
 from a2a_jax.train_loop import Hooks, StepLog, init_key, train_loop
 
@@ -339,19 +339,21 @@ def _train(cfg: IndomainTrainConfig, dataset: LatentClips, run_dir: pathlib.Path
     model = indomain_model(cfg)
     schedule = schedule_from_config(cfg.schedule)
     store = Checkpoints(run_dir, cfg.keep_checkpoints)
-    state = init_state(init_key(cfg.seed), model=model, optim=cfg.optim, text_len=dataset.text.shape[1])
     mesh = device_mesh(cfg.devices)
     check_divisible(cfg.batch_size, mesh, "batch_size")
     if (cfg.batch_size // mesh.devices.size) % cfg.microbatches:
         raise ConfigError(f"microbatches={cfg.microbatches} does not split the batch of {cfg.batch_size // mesh.devices.size} "
                           "per device; use a divisor of it")
     split = batch_sharding(mesh) if mesh.devices.size > 1 else None
-    # Commit every input of train_step (replicated over the mesh; one device when devices=1):
-    # restored arrays are committed, and a committed/uncommitted mix would recompile.
-    state = replicate(state, mesh)
+    # Every input of train_step is committed (replicated over the mesh; one device when devices=1):
+    # restored arrays are committed, and a committed/uncommitted mix would recompile. A resumed run
+    # restores into the state's shapes without initialising it (init_state's compile is seconds).
     latest = resume(store, cfg, must_match=RESUME_MUST_MATCH, tag="indomain")
-    if latest is not None:
-        state = store.restore(latest, state)
+    if latest is None:
+        state = replicate(init_state(init_key(cfg.seed), model=model, optim=cfg.optim, text_len=dataset.text.shape[1]), mesh)
+    else:
+        state = store.restore(latest, jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=replicated(mesh)),
+                                                   _abstract_state(cfg, model)))
     print(f"[indomain] {param_count(state.params) / 1e6:.2f}M parameters, {len(dataset.latents)} clips, "
           f"{cfg.steps} steps, batch {cfg.batch_size} on {mesh.devices.size} device(s), {cfg.precision}, out {run_dir}")
 

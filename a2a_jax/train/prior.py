@@ -68,8 +68,8 @@ from a2a_jax.train.indomain import (
     IndomainTrainConfig,
     LatentClips,
     OptimConfig,
+    TrainState,
     init_key,
-    init_state,
     make_optimizer,
     train,
 )
@@ -368,11 +368,8 @@ def finetune_prior(prior: Prior, clips: LatentClips, out_dir: str | pathlib.Path
         data=dataclasses.replace(IndomainTrainConfig().data, synthetic_text_len=prior.config.text_len))
     store = Checkpoints(run_dir)
     if not store.steps():
-        model = IndomainUNet(tcfg.model)
-        state = init_state(init_key(seed), model=model, optim=tcfg.optim, text_len=prior.config.text_len)
-        state = state.replace(params=prior.params, ema_params=prior.params,
-                              opt_state=make_optimizer(tcfg.optim).init(prior.params))
-        store.save(0, state)
+        store.save(0, TrainState(jnp.zeros((), jnp.int32), prior.params, prior.params,
+                                 make_optimizer(tcfg.optim).init(prior.params)))
         store.close()
         (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(tcfg), sort_keys=False))
     elif not resume:
