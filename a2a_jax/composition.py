@@ -85,7 +85,9 @@ class ScoreModel:
     """A video diffusion model as the composer sees it.
 
     ``pair_fn(x_t (B, num_frames, h, w, 4), t (B,), cond) -> (eps_cond, eps_uncond)``, both shaped
-    like ``x_t``. ``jittable`` is False when ``pair_fn`` leaves JAX (torch behind DLPack).
+    like ``x_t``. ``cond_fn(x_t, t, cond) -> eps_cond`` alone, from a call on B rows instead of 2B
+    (None: ``pair_fn``'s first; see :meth:`conditional`). ``jittable`` is False when ``pair_fn``
+    leaves JAX (torch behind DLPack).
     """
 
     name: str
@@ -94,6 +96,11 @@ class ScoreModel:
     latent_hw: tuple[int, int]
     pair_fn: EpsPairFn
     jittable: bool
+    cond_fn: EpsFn | None = None
+
+    def conditional(self, x_t: jax.Array, t: jax.Array, cond: Any) -> jax.Array:
+        """ε(x_t | text) alone."""
+        return self.pair_fn(x_t, t, cond)[0] if self.cond_fn is None else self.cond_fn(x_t, t, cond)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -136,6 +143,24 @@ class CompositionConfig:
         return self.spec.large
 
 
+def eps_pairs(cfg: CompositionConfig, small: ScoreModel | None, large: ScoreModel | None, x_small: jax.Array,
+              x_large: jax.Array, t: jax.Array, cond: dict) -> tuple[EpsPair | None, EpsPair | None]:
+    """The ``(small_pair, large_pair)`` :func:`compose` reads for mode ``cfg.mode`` (None: a model
+    the mode does not use), from ``x_small`` / ``x_large`` with ``cond["small"]`` / ``cond["large"]``.
+    Where no term of the mode reads a model's ε_u its pair is ``(ε_c, None)``, from a call on B rows
+    instead of 2B: IPA's S_u, and PA's L_u when the frames align one to one (no leading frame)."""
+    both = small is not None and large is not None
+    lead = large.num_frames - small.num_frames if both else 0
+
+    def pair(m: ScoreModel | None, x: jax.Array, c: Any, uncond: bool) -> EpsPair | None:
+        if m is None:
+            return None
+        return m.pair_fn(x, t, c) if uncond else (m.conditional(x, t, c), None)
+
+    return (pair(small, x_small, cond.get("small"), not (both and cfg.mode == "ipa")),
+            pair(large, x_large, cond.get("large"), not (both and cfg.mode == "pa" and lead == 0)))
+
+
 def _guided(pair: EpsPair, w: float) -> jax.Array:
     cond, uncond = (e.astype(jnp.float32) for e in pair)
     return uncond + w * (cond - uncond)
@@ -145,7 +170,8 @@ def compose(cfg: CompositionConfig, small_pair: EpsPair | None, large_pair: EpsP
     """ε̃ from the models' ``(eps_cond, eps_uncond)`` pairs, per the table in the module docstring.
 
     pa/ipa: L's arrays may have one frame more than S's (conditioning frame first); that frame
-    gets L's plain CFG ε. Pure; float32 (B, F, h, w, C).
+    gets L's plain CFG ε. A pair's ε_u may be None where the mode reads none (:func:`eps_pairs`).
+    Pure; float32 (B, F, h, w, C).
     """
     w, g = cfg.guidance_scale, cfg.strength
     if cfg.uses_small and small_pair is None:
@@ -156,14 +182,14 @@ def compose(cfg: CompositionConfig, small_pair: EpsPair | None, large_pair: EpsP
         return _guided(large_pair, w)
     if not cfg.uses_large:
         return _guided(small_pair, w)
-    (s_c, s_u), (l_c, l_u) = ((e.astype(jnp.float32) for e in p) for p in (small_pair, large_pair))
+    (s_c, s_u), (l_c, l_u) = ((None if e is None else e.astype(jnp.float32) for e in p) for p in (small_pair, large_pair))
     lead = l_c.shape[1] - s_c.shape[1]
     if lead not in (0, 1) or l_c.shape[:1] + l_c.shape[2:] != s_c.shape[:1] + s_c.shape[2:]:
         raise ValueError(
             f"cannot align ε shapes: large {tuple(l_c.shape)} vs small {tuple(s_c.shape)} "
             "(need equal shapes, or the large model with one leading conditioning frame more)"
         )
-    lc, lu = l_c[:, lead:], l_u[:, lead:]
+    lc, lu = l_c[:, lead:], None if l_u is None else l_u[:, lead:]
     if cfg.mode == "pa":
         body = s_u + w * (s_c + g * lc - s_u)
     else:
@@ -231,9 +257,7 @@ def composed_eps_fn(
             if m is not None and (not isinstance(cond, dict) or name not in cond):
                 raise UserError(f"composed {cfg.mode!r} score: cond has no {name!r} entry (the {m.name!r} model's "
                                 f"cond); pass cond={{'small': ..., 'large': ...}} for the models the mode uses")
-        small_pair = small.pair_fn(x_t[:, lead:], t, cond["small"]) if small is not None else None
-        large_pair = large.pair_fn(x_t, t, cond["large"]) if large is not None else None
-        return combine(cfg, small_pair, large_pair)
+        return combine(cfg, *eps_pairs(cfg, small, large, x_t[:, lead:], x_t, t, cond))
 
     jittable = all(m.jittable for m in (small, large) if m is not None)
     return eps_fn, jittable
@@ -252,7 +276,7 @@ def sharded_score_model(replicas: Sequence[ScoreModel], mesh: Mesh) -> ScoreMode
     def pair_fn(x_t, t, cond):
         return map_shards(lambda i, x, tt: replicas[i].pair_fn(x, tt, cond[i]), mesh, x_t, t)
 
-    return dataclasses.replace(first, pair_fn=pair_fn, jittable=False)
+    return dataclasses.replace(first, pair_fn=pair_fn, jittable=False, cond_fn=None)
 
 
 def indomain_score_model(model, params: Any, schedule: NoiseSchedule) -> ScoreModel:
@@ -281,4 +305,5 @@ def indomain_score_model(model, params: Any, schedule: NoiseSchedule) -> ScoreMo
         latent_hw=(c.latent_size, c.latent_size),
         pair_fn=pair_fn,
         jittable=True,
+        cond_fn=jax.jit(single),
     )

@@ -51,6 +51,16 @@ def _jaxlib_minor() -> tuple[int, int]:
         return (0, 0)
 
 
+def unet_train_compiler_options() -> dict[str, bool]:
+    """XLA options for the video UNets' training step (``jax.jit(compiler_options=...)``): XLA's
+    newer CPU fusion emitters, which :func:`setup` turns off process-wide on jaxlib < 0.11 for MJX.
+    Measured on a 2-core CPU (one core, both compiled in one process): the miniature's in-domain
+    step compiles in 37 s instead of 79 s and runs in 0.50 instead of 0.56 s, the stand-in prior's
+    in 42 s instead of 58 s and 0.63 instead of 0.66 s; for the samplers the older emitters stay
+    faster (docs/benchmarks.md). A GPU compile ignores the option; jaxlib >= 0.11: none."""
+    return {"xla_cpu_use_fusion_emitters": True} if _jaxlib_minor() < (0, 11) else {}
+
+
 JAX_SHARE_WITH_TORCH = "0.35"  # of the accelerator's memory, where torch models run beside JAX
 
 

@@ -1,6 +1,8 @@
 """Score composition: the six modes against a NumPy evaluation of paper eqs. 2-3, refusals, and
 the jit (lax.scan) vs Python-loop DDIM samplers."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -142,6 +144,38 @@ def test_composed_eps_fn_aligns_the_conditioning_frame_and_feeds_each_model_its_
     assert composed_eps_fn(cfg, small, _linear_model("large", 4, jittable=False))[1] is False
 
 
+@pytest.mark.parametrize("mode,lead,paired", [("pa", 0, {"small"}), ("pa", 1, {"small", "large"}),
+                                               ("ipa", 0, {"large"}), ("ipa", 1, {"large"})])
+def test_a_model_whose_unconditional_eps_no_term_reads_gives_its_conditional_alone(mode, lead, paired):
+    calls = []
+
+    def recorded(name, frames, scale):
+        base = _linear_model(name, frames, scale=scale)
+
+        def pair_fn(x, t, c):
+            calls.append((name, "pair"))
+            return base.pair_fn(x, t, c)
+
+        def cond_fn(x, t, c):
+            calls.append((name, "cond"))
+            return base.pair_fn(x, t, c)[0]
+
+        return dataclasses.replace(base, pair_fn=pair_fn, cond_fn=cond_fn)
+
+    small, large = recorded("small", 3, 0.5), recorded("large", 3 + lead, -0.3)
+    cfg = CompositionConfig(mode)
+    fn, _ = composed_eps_fn(cfg, small, large)
+    x = jnp.asarray(_eps((2, 3 + lead, 4, 4, 4)))
+    t = jnp.array([900, 100], jnp.int32)
+    cond = {"small": {"bias": jnp.full((2, 1, 1, 1, 1), 1.0)}, "large": {"bias": jnp.full((2, 1, 1, 1, 1), -2.0)}}
+    got = fn(x, t, cond)
+    calls_made = set(calls)
+    S, L = small.pair_fn(x[:, lead:], t, cond["small"]), large.pair_fn(x, t, cond["large"])
+    want = _numpy_reference(mode, cfg.guidance_scale, cfg.strength, *S, *L)
+    np.testing.assert_allclose(np.asarray(got), want, rtol=1e-5, atol=1e-5)
+    assert calls_made == {(n, "pair") for n in paired} | {(n, "cond") for n in {"small", "large"} - paired}
+
+
 @pytest.mark.parametrize("eta", [0.0, 1.0])
 def test_jit_and_python_loop_samplers_give_the_same_samples(eta):
     small, large = _linear_model("small", 3, scale=0.5), _linear_model("large", 4, scale=-0.3)
@@ -172,6 +206,7 @@ def test_indomain_score_model_pair_is_conditional_and_text_dropped_calls():
     np.testing.assert_allclose(eps_c, single(x, t, cond), rtol=1e-4, atol=1e-5)
     np.testing.assert_allclose(eps_u, single(x, t, drop_text(cond)), rtol=1e-4, atol=1e-5)
     assert float(jnp.abs(eps_c - eps_u).max()) > 1e-4
+    np.testing.assert_allclose(sm.conditional(x, t, cond), eps_c, rtol=1e-4, atol=1e-5)  # one call on B rows
     # indomain mode = CFG on the small model, through the same composed path the planner uses.
     fn, jittable = composed_eps_fn(CompositionConfig("indomain"), sm, None)
     np.testing.assert_allclose(fn(x, t, {"small": cond}), eps_u + 2.5 * (eps_c - eps_u), rtol=1e-4, atol=1e-5)

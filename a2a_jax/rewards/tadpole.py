@@ -41,7 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh
 
-from a2a_jax.composition import CompositionConfig, EpsPairFn, ScoreModel, _check_pair, _models_for, compose
+from a2a_jax.composition import CompositionConfig, EpsPairFn, ScoreModel, _check_pair, _models_for, compose, eps_pairs
 from a2a_jax.config import setting
 from a2a_jax.diffusion.sampling import add_noise
 from a2a_jax.diffusion.schedule import NoiseSchedule
@@ -186,9 +186,8 @@ def composed_reward_model(cfg: CompositionConfig, small: ScoreModel | None, larg
     uncond_cfg = dataclasses.replace(cfg, guidance=0.0)
 
     def pair_fn(x_t, t, cond):
-        small_pair = small.pair_fn(x_t, t, cond["small"]) if small is not None else None
-        large_pair = large.pair_fn(x_t, t, cond["large"]) if large is not None else None
-        return compose(cond_cfg, small_pair, large_pair), compose(uncond_cfg, small_pair, large_pair)
+        pairs = eps_pairs(cfg, small, large, x_t, x_t, t, cond)
+        return compose(cond_cfg, *pairs), compose(uncond_cfg, *pairs)
 
     def make_cond(prev):
         cond = {}

@@ -59,6 +59,7 @@ from a2a_jax.models.indomain_unet import (
 )
 from a2a_jax.parallel import batch_sharding, check_divisible, device_mesh, replicate, replicated
 from a2a_jax.run_folder import output_lock
+from a2a_jax.runtime import unet_train_compiler_options
 from a2a_jax.train_loop import Hooks, StepLog, init_key, train_loop
 
 PRECISIONS = {"float32": jnp.float32, "bfloat16": jnp.bfloat16}
@@ -218,7 +219,7 @@ def init_state(key: jax.Array, *, model: IndomainUNet, optim: OptimConfig, text_
 @functools.partial(
     jax.jit,
     static_argnames=("model", "optim", "batch_size", "text_drop_prob", "min_snr_gamma", "batch_sharding", "microbatches"),
-    donate_argnums=0,
+    donate_argnums=0, compiler_options=unet_train_compiler_options(),
 )
 def train_step(
     state: TrainState,
