@@ -57,7 +57,7 @@ def unet_train_compiler_options() -> dict[str, bool]:
     Measured on a 2-core CPU (one core, both compiled in one process): the miniature's in-domain
     step compiles in 37 s instead of 79 s and runs in 0.50 instead of 0.56 s, the stand-in prior's
     in 42 s instead of 58 s and 0.63 instead of 0.66 s; for the samplers the older emitters stay
-    faster (docs/benchmarks.md). A GPU compile ignores the option; jaxlib >= 0.11: none."""
+    faster (docs/benchmarks.md, bench/cpu_programs.py). A GPU compile ignores the option; jaxlib >= 0.11: none."""
     return {"xla_cpu_use_fusion_emitters": True} if _jaxlib_minor() < (0, 11) else {}
 
 
