@@ -142,7 +142,8 @@ def test_prior_composes_in_every_mode_as_the_formula_says(mode):
     x = jax.random.normal(jax.random.key(0), (2, 3, 8, 8, 4))
     t = jnp.array([10, 900])
     want = compose(comp, small.pair_fn(x, t, cond["small"]), large.pair_fn(x, t, cond["large"]))
-    np.testing.assert_allclose(np.asarray(fn(x, t, cond)), np.asarray(want), rtol=1e-6, atol=1e-6)
+    # eps_pairs' ε_c alone (B rows) against the pair's half (2B rows): float rounding apart
+    np.testing.assert_allclose(np.asarray(fn(x, t, cond)), np.asarray(want), rtol=1e-5, atol=1e-5)
     if comp.uses_large:  # the prior's text matters: its conditional and unconditional halves differ
         c, u = large.pair_fn(x, t, cond["large"])
         assert float(jnp.abs(c - u).mean()) > 1e-4

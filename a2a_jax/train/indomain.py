@@ -219,7 +219,7 @@ def init_state(key: jax.Array, *, model: IndomainUNet, optim: OptimConfig, text_
 @functools.partial(
     jax.jit,
     static_argnames=("model", "optim", "batch_size", "text_drop_prob", "min_snr_gamma", "batch_sharding", "microbatches"),
-    donate_argnums=0, compiler_options=unet_train_compiler_options(),
+    donate_argnums=0,
 )
 def train_step(
     state: TrainState,
@@ -362,10 +362,13 @@ def _train(cfg: IndomainTrainConfig, dataset: LatentClips, run_dir: pathlib.Path
     start = int(state.step)
     log = StepLog(run_dir, latest, "indomain", total=cfg.steps, every=cfg.log_every, start=start)
 
-    def step_fn(state: TrainState, step: int):
-        return train_step(state, latents, text, schedule, seed, model=model, optim=cfg.optim, batch_size=cfg.batch_size,
-                          text_drop_prob=cfg.text_drop_prob, min_snr_gamma=cfg.min_snr_gamma, batch_sharding=split,
-                          microbatches=cfg.microbatches)
+    # compiled ahead with the UNet training options (jit refuses them on a train_step nested in another jit)
+    step = train_step.lower(state, latents, text, schedule, seed, model=model, optim=cfg.optim, batch_size=cfg.batch_size,
+                            text_drop_prob=cfg.text_drop_prob, min_snr_gamma=cfg.min_snr_gamma, batch_sharding=split,
+                            microbatches=cfg.microbatches).compile(compiler_options=unet_train_compiler_options())
+
+    def step_fn(state: TrainState, s: int):
+        return step(state, latents, text, schedule, seed)
 
     def report(step: int, state: TrainState) -> None:
         if cfg.sample_every > 0 and (step % cfg.sample_every == 0 or step == cfg.steps):
