@@ -362,13 +362,16 @@ def _train(cfg: IndomainTrainConfig, dataset: LatentClips, run_dir: pathlib.Path
     start = int(state.step)
     log = StepLog(run_dir, latest, "indomain", total=cfg.steps, every=cfg.log_every, start=start)
 
-    # compiled ahead with the UNet training options (jit refuses them on a train_step nested in another jit)
-    step = train_step.lower(state, latents, text, schedule, seed, model=model, optim=cfg.optim, batch_size=cfg.batch_size,
-                            text_drop_prob=cfg.text_drop_prob, min_snr_gamma=cfg.min_snr_gamma, batch_sharding=split,
-                            microbatches=cfg.microbatches).compile(compiler_options=unet_train_compiler_options())
+    compiled = []  # at the first step (a finished run compiles nothing), with the UNet training options,
+    # which jit refuses on a train_step nested in another jit
 
-    def step_fn(state: TrainState, s: int):
-        return step(state, latents, text, schedule, seed)
+    def step_fn(state: TrainState, step: int):
+        if not compiled:
+            compiled.append(train_step.lower(
+                state, latents, text, schedule, seed, model=model, optim=cfg.optim, batch_size=cfg.batch_size,
+                text_drop_prob=cfg.text_drop_prob, min_snr_gamma=cfg.min_snr_gamma, batch_sharding=split,
+                microbatches=cfg.microbatches).compile(compiler_options=unet_train_compiler_options()))
+        return compiled[0](state, latents, text, schedule, seed)
 
     def report(step: int, state: TrainState) -> None:
         if cfg.sample_every > 0 and (step % cfg.sample_every == 0 or step == cfg.steps):
