@@ -52,7 +52,7 @@ def _jaxlib_minor() -> tuple[int, int]:
 
 
 def unet_train_compiler_options() -> dict[str, bool]:
-    """XLA options for the video UNets' training step (``.lower(...).compile(compiler_options=...)``): XLA's
+    """XLA options for the video UNets' training step (``jax.jit(compiler_options=...)``): XLA's
     newer CPU fusion emitters, which :func:`setup` turns off process-wide on jaxlib < 0.11 for MJX.
     Measured on a 2-core CPU (one core, both compiled in one process): the miniature's in-domain
     step compiles in 37 s instead of 79 s and runs in 0.50 instead of 0.56 s, the stand-in prior's

@@ -9,7 +9,7 @@ timed round by round in turn (a shared CPU's load moves between processes; the f
   through ``composition.eps_pairs`` (ε_c alone, B rows, where no term of the mode reads ε_u).
 
     taskset -c 0 python bench/cpu_programs.py     # the miniature's sizes (about 6 min)
-    python bench/cpu_programs.py --tiny           # tiny models (seconds)
+    python bench/cpu_programs.py --tiny           # tiny models (about 2 min: every compile uncached)
 """
 
 from __future__ import annotations

@@ -210,10 +210,14 @@ def make_optimizer(cfg: OptimConfig) -> optax.GradientTransformation:
     )
 
 
+def state_from_params(params: Any, optim: OptimConfig) -> TrainState:
+    """Step 0 of a run from ``params`` (online and EMA weights alike, a fresh optimizer)."""
+    return TrainState(jnp.zeros((), jnp.int32), params, params, make_optimizer(optim).init(params))
+
+
 @functools.partial(jax.jit, static_argnames=("model", "optim", "text_len"))
 def init_state(key: jax.Array, *, model: IndomainUNet, optim: OptimConfig, text_len: int) -> TrainState:
-    params = init_params(model, key, text_len=text_len)
-    return TrainState(jnp.zeros((), jnp.int32), params, params, make_optimizer(optim).init(params))
+    return state_from_params(init_params(model, key, text_len=text_len), optim)
 
 
 @functools.partial(
@@ -362,16 +366,15 @@ def _train(cfg: IndomainTrainConfig, dataset: LatentClips, run_dir: pathlib.Path
     start = int(state.step)
     log = StepLog(run_dir, latest, "indomain", total=cfg.steps, every=cfg.log_every, start=start)
 
-    compiled = []  # at the first step (a finished run compiles nothing), with the UNet training options,
-    # which jit refuses on a train_step nested in another jit
+    # a top-level jit around train_step carries the UNet training options (jit refuses them on a
+    # train_step nested in another jit, so train_step itself cannot)
+    step = jax.jit(lambda state, latents, text, schedule, seed: train_step(
+        state, latents, text, schedule, seed, model=model, optim=cfg.optim, batch_size=cfg.batch_size,
+        text_drop_prob=cfg.text_drop_prob, min_snr_gamma=cfg.min_snr_gamma, batch_sharding=split,
+        microbatches=cfg.microbatches), donate_argnums=0, compiler_options=unet_train_compiler_options())
 
-    def step_fn(state: TrainState, step: int):
-        if not compiled:
-            compiled.append(train_step.lower(
-                state, latents, text, schedule, seed, model=model, optim=cfg.optim, batch_size=cfg.batch_size,
-                text_drop_prob=cfg.text_drop_prob, min_snr_gamma=cfg.min_snr_gamma, batch_sharding=split,
-                microbatches=cfg.microbatches).compile(compiler_options=unet_train_compiler_options()))
-        return compiled[0](state, latents, text, schedule, seed)
+    def step_fn(state: TrainState, s: int):
+        return step(state, latents, text, schedule, seed)
 
     def report(step: int, state: TrainState) -> None:
         if cfg.sample_every > 0 and (step % cfg.sample_every == 0 or step == cfg.steps):

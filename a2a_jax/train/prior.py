@@ -68,9 +68,8 @@ from a2a_jax.train.indomain import (
     IndomainTrainConfig,
     LatentClips,
     OptimConfig,
-    TrainState,
     init_key,
-    make_optimizer,
+    state_from_params,
     train,
 )
 
@@ -368,8 +367,7 @@ def finetune_prior(prior: Prior, clips: LatentClips, out_dir: str | pathlib.Path
         data=dataclasses.replace(IndomainTrainConfig().data, synthetic_text_len=prior.config.text_len))
     store = Checkpoints(run_dir)
     if not store.steps():
-        store.save(0, TrainState(jnp.zeros((), jnp.int32), prior.params, prior.params,
-                                 make_optimizer(tcfg.optim).init(prior.params)))
+        store.save(0, state_from_params(prior.params, tcfg.optim))
         store.close()
         (run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(tcfg), sort_keys=False))
     elif not resume:
