@@ -1,10 +1,10 @@
 """Benchmark of the in-domain latent video model: training throughput and DDIM plan latency.
 
-    python -m bench.bench_indomain                       # tiny config (CPU-sized), from the repo root
-    python -m bench.bench_indomain --paper --precision bfloat16   # paper config (108.84M), for the GPU
+    python bench/bench_indomain.py                        # tiny config (CPU-sized)
+    python bench/bench_indomain.py --paper --precision bfloat16   # paper config (108.84M), for the GPU
 
-Prints one table: training steps/s and achieved TFLOP/s (FLOPs of the compiled train step from
-XLA's cost analysis) against a measured square-matmul rate of the same dtype on the same device,
+Prints one table: training steps/s and achieved TFLOP/s (FLOPs of the train step from the lowered
+program's cost analysis) against a measured square-matmul rate of the same dtype on the same device,
 and the wall time of one 25-step DDIM plan with classifier-free guidance (2 model evaluations
 per step) at each sampling batch size.
 """
@@ -27,8 +27,11 @@ from a2a_jax.models import IndomainUNet, param_count
 from a2a_jax.train.indomain import PRECISIONS, IndomainTrainConfig, init_key, init_state, sample_clips, train_step
 
 
-def _flops(compiled) -> float:
-    cost = compiled.cost_analysis()
+def _flops(lowered) -> float:
+    """FLOPs of a lowered program, counted on its StableHLO before XLA compiles it: the compiled
+    program's count leaves out what the GPU backend hands to library calls (cuDNN convolutions,
+    cuBLAS matmuls): 0.608 of 40.86 TFLOP for the paper model's step on an H200."""
+    cost = lowered.cost_analysis()
     cost = cost[0] if isinstance(cost, (list, tuple)) else cost
     return float(cost.get("flops", 0.0)) if cost else 0.0
 
@@ -46,6 +49,7 @@ def main() -> None:
     p.add_argument("--precision", default="float32", choices=sorted(PRECISIONS))
     p.add_argument("--batch", type=int, default=None, help="training batch (default: the config's)")
     p.add_argument("--steps", type=int, default=10, help="timed training steps")
+    p.add_argument("--microbatches", type=int, default=1, help="sequential parts of each step's batch")
     p.add_argument("--sample-batches", default="1,64")
     p.add_argument("--sample-steps", type=int, default=25)
     p.add_argument("--matmul", type=int, default=None, help="side of the reference matmul (default 8192 GPU, 1024 CPU)")
@@ -63,9 +67,11 @@ def main() -> None:
     n_params = param_count(state.params)
 
     static = dict(model=model, optim=cfg.optim, batch_size=batch, text_drop_prob=cfg.text_drop_prob,
-                  min_snr_gamma=cfg.min_snr_gamma)
+                  min_snr_gamma=cfg.min_snr_gamma, microbatches=args.microbatches)
     t0 = time.perf_counter()
-    step_flops = _flops(train_step.lower(state, latents, text, schedule, seed, **static).compile())
+    lowered = train_step.lower(state, latents, text, schedule, seed, **static)
+    step_flops = _flops(lowered)
+    lowered.compile()
     compile_s = time.perf_counter() - t0
     for _ in range(2):
         state, metrics = train_step(state, latents, text, schedule, seed, **static)
@@ -93,9 +99,9 @@ def main() -> None:
           f"{m.frames}+1 frames of {m.latent_size}x{m.latent_size}x{m.latent_channels} latents, {args.precision}")
     print(f"device: {device.device_kind} ({device.platform}); train-step compile {compile_s:.1f} s\n")
     rows = [
-        ("training batch", f"{batch}"),
+        ("training batch", f"{batch} in {args.microbatches} part(s)"),
         ("training steps/s", f"{steps_per_s:.3f}"),
-        ("TFLOP per step (XLA cost analysis)", f"{step_flops / 1e12:.4g}"),
+        ("TFLOP per step (StableHLO cost analysis)", f"{step_flops / 1e12:.4g}"),
         ("achieved TFLOP/s", f"{achieved:.4g}"),
         (f"{mm_n}^3 {args.precision} matmul TFLOP/s", f"{mm:.4g}"),
         ("achieved / matmul rate", f"{achieved / mm:.1%}"),

@@ -135,17 +135,24 @@ def reward_source(mode: str, tiny: bool, context: int, latent: int, dtype: str):
 
 
 def time_loop(cfg: SuperviseConfig, task: str, source, rounds: int) -> tuple[float, float]:
-    """(agent steps/s of the rounds after the first, seconds of one evaluation after its warm-up)."""
+    """(agent steps/s of the updating rounds after the first, seconds of one evaluation after its
+    warm-up). Random-action rounds come first, as few as fill the replay buffer with one update
+    batch of sub-trajectories (the last of them compiles the update); then ``rounds`` rounds of
+    the agent's own actions (the first compiles its planner)."""
     import json
 
     from a2a_jax.rl.supervise import evaluate, run_parts
 
-    cfg = dataclasses.replace(cfg, train_steps=rounds * cfg.steps_per_round, ckpt_every=10**6, gif_episodes=0,
-                              tdmpc=dataclasses.replace(cfg.tdmpc, seed_steps=0, horizon_init=cfg.tdmpc.horizon))
+    per_round, t = cfg.steps_per_round, cfg.tdmpc
+    seed_rounds = 1
+    while seed_rounds * per_round * (1 - t.horizon / cfg.episode_length) < t.batch_size:
+        seed_rounds += 1
+    cfg = dataclasses.replace(cfg, train_steps=(seed_rounds + rounds) * per_round, ckpt_every=10**6, gif_episodes=0,
+                              tdmpc=dataclasses.replace(t, seed_steps=seed_rounds * per_round, horizon_init=t.horizon))
     parts = run_parts(cfg, task, cfg.mesh(), source)
     with tempfile.TemporaryDirectory() as tmp:
         res = train_run(cfg, task, 0, pathlib.Path(tmp) / "run", parts)
-        rows = [json.loads(x) for x in (res.run_dir / "metrics.jsonl").read_text().splitlines()]
+        rows = [json.loads(x) for x in (res.run_dir / "metrics.jsonl").read_text().splitlines()][seed_rounds:]
     t = time.perf_counter()
     evaluate(cfg, parts, res.agent.params, jax.random.key(1), cfg.train_steps)  # warm (compiled in the run)
     eval_s = time.perf_counter() - t

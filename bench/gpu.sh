@@ -55,7 +55,8 @@ run_stage() {
            --physics "" "max_geom_pairs=8 max_contact_points=16"
          stage dmc-dog python3 bench/dmc_step.py --task dmc-dog-walk --envs "${ENVS:-1,64,1024,4096}" --steps 100 --physics "" ;;
     memory) stage memory python3 bench/indomain_memory.py --paper --precision bfloat16 ${MEM_ARGS:---microbatches 1,4 --batches 1,15} ;;
-    indomain) stage indomain python3 bench/bench_indomain.py --paper --precision bfloat16 --steps 10 --sample-batches 1,16 ;;
+    indomain) stage indomain python3 bench/bench_indomain.py --paper --precision bfloat16 --steps 10 --sample-batches 1,16
+              stage indomain-parts4 python3 bench/bench_indomain.py --paper --precision bfloat16 --steps 10 --sample-batches 1 --microbatches 4 ;;
     animatediff) stage animatediff python3 bench/bench_animatediff.py ${AD_ARGS:-} ;;
     adaptation) stage adaptation python3 bench/bench_adaptation.py ${ADAPT_ARGS:-} ;;
     planning) stage planning python3 bench/bench_planning.py ;;
