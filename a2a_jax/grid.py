@@ -85,6 +85,19 @@ SINGLE_THREAD_FLAGS = "--xla_cpu_multi_thread_eigen=false"  # XLA_FLAGS of a wor
 WORKER_ENV = ("XLA_PYTHON_CLIENT_PREALLOCATE", "XLA_PYTHON_CLIENT_MEM_FRACTION")
 
 
+JAX_DEFAULT_MEM_FRACTION = 0.75  # what JAX preallocates of a card when nothing says otherwise
+
+
+def accelerator_share_env(env: dict[str, str], num_gpus: float) -> dict[str, str]:
+    """``env`` for a worker holding ``num_gpus`` of a card: with a fraction (0 < g < 1) JAX takes
+    g of the share it would take alone (``XLA_PYTHON_CLIENT_MEM_FRACTION``, else JAX's 0.75), so
+    workers sharing a card do not each preallocate 75% of it."""
+    if not 0 < num_gpus < 1:
+        return env
+    alone = float(env.get("XLA_PYTHON_CLIENT_MEM_FRACTION", JAX_DEFAULT_MEM_FRACTION))
+    return {**env, "XLA_PYTHON_CLIENT_MEM_FRACTION": f"{alone * num_gpus:.4g}"}
+
+
 def single_thread_xla_flags(flags: str | None) -> str:
     """``flags`` (an XLA_FLAGS value, or None) with XLA's Eigen threads turned off."""
     return f"{flags or ''} {SINGLE_THREAD_FLAGS}".strip()
@@ -296,7 +309,7 @@ def _run_on_ray(cells: list[Cell], cfg: GridConfig, finish: Callable, progress, 
 
     def start(spec: tuple[float, float], core: list[int]) -> None:
         handle = remote.options(num_cpus=spec[0], num_gpus=spec[1], max_restarts=0, max_concurrency=1,
-                                scheduling_strategy="SPREAD").remote(core, env)
+                                scheduling_strategy="SPREAD").remote(core, accelerator_share_env(env, spec[1]))
         slot = _Slot(handle, spec, core)
         slots.append(slot)
         refs[handle.where.remote()] = (slot, None)

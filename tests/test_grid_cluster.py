@@ -62,6 +62,25 @@ def test_cells_spread_over_both_nodes_and_gpu_cells_land_on_the_gpu_node(cluster
     assert len(got) == 6 and {r["node"] for k, r in got.items() if k[0] == "gpu"} == {gpu.node_id}
 
 
+def jax_share(log):
+    """The node a cell ran on and the JAX memory share its worker got."""
+    import os
+
+    return {"node": ray.get_runtime_context().get_node_id(), "share": os.environ.get("XLA_PYTHON_CLIENT_MEM_FRACTION")}
+
+
+def test_workers_sharing_a_card_each_take_their_fraction_of_jaxs_share(cluster, monkeypatch):
+    c, gpu, _ = cluster
+    monkeypatch.delenv("XLA_PYTHON_CLIENT_MEM_FRACTION", raising=False)
+    halves = [Cell(("half", i), jax_share, num_gpus=0.5, num_cpus=0.5) for i in range(2)]
+    got = _grid(halves + [Cell(("whole",), jax_share, num_gpus=1)], GridConfig(address=c.address, workers=2))
+    assert {k: r["share"] for k, r in got.items()} == {("half", 0): "0.375", ("half", 1): "0.375", ("whole",): None}
+    assert {r["node"] for r in got.values()} == {gpu.node_id}
+    monkeypatch.setenv("XLA_PYTHON_CLIENT_MEM_FRACTION", "0.35")  # a torch verb's share (share_accelerator_with_torch)
+    got = _grid(halves, GridConfig(address=c.address, workers=2))
+    assert {r["share"] for r in got.values()} == {"0.175"}
+
+
 def test_a_grid_needing_a_resource_no_node_has_is_refused(cluster):
     c, _, _ = cluster
     with pytest.raises(UserError, match=r"cell 'big' needs 1 CPU\(s\) and 2 GPU\(s\) on one node; no node"):
