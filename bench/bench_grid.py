@@ -8,6 +8,7 @@ process and on 2 local workers.
     python bench/bench_grid.py                 # the table (a 2-core CPU: about 2 minutes)
     python bench/bench_grid.py --eval-plan     # plus eval-plan's tiny grid
     python bench/bench_grid.py --tiny          # seconds: a smoke run
+    python bench/bench_grid.py --tiny --eval-plan --tasks 4 --gpus-per-cell 0.5   # one GPU: 1 vs 2 workers
 """
 
 from __future__ import annotations
@@ -63,6 +64,10 @@ def main() -> None:
     ap.add_argument("--cell-s", type=float, default=2.0, help="seconds of work per fake cell")
     ap.add_argument("--eval-plan", action="store_true", help="also eval-plan's tiny grid")
     ap.add_argument("--tiny", action="store_true", help="a smoke run: 4 cells of 0.1 s, no cluster")
+    ap.add_argument("--tasks", type=int, default=1, choices=range(1, len(EVAL_PLAN_TASKS) + 1),
+                    help="eval-plan grid's tasks (2 cells each)")
+    ap.add_argument("--gpus-per-cell", type=float, default=0.0,
+                    help="eval-plan on Ray with this share of a GPU per worker (0.5 on one card: 1 and 2 workers)")
     args = ap.parse_args()
     if args.tiny:
         args.cells, args.cell_s = 4, 0.1
@@ -101,12 +106,18 @@ def main() -> None:
         ray.shutdown()
         cluster.shutdown()
     if args.eval_plan:
-        rows += eval_plan_rows()
+        rows += eval_plan_rows(args.tasks, args.gpus_per_cell)
     print(f"device: {device()}")
     print(markdown_table(rows))
 
 
-def eval_plan_rows() -> list[list[str]]:
+EVAL_PLAN_TASKS = ("reach", "door-close", "drawer-close", "button-press")
+
+
+def eval_plan_rows(tasks: int, gpus_per_cell: float) -> list[list[str]]:
+    """eval-plan's tiny grid on ``tasks`` tasks (2 cells each) in this process and on Ray: 2 local
+    workers, or with ``gpus_per_cell`` (e.g. 0.5 on one card) 1 worker of a whole card and
+    2 workers of that share each."""
     import dataclasses
     import pathlib
 
@@ -117,17 +128,23 @@ def eval_plan_rows() -> list[list[str]]:
 
     from a2a_jax.eval.plan_success import evaluate
 
+    grids = [("this process", GridConfig(workers=1))]
+    if gpus_per_cell:
+        grids += [("1 Ray worker, 1 GPU", GridConfig(workers=1, gpus_per_cell=1)),
+                  (f"2 Ray workers, {gpus_per_cell:g} GPU each", GridConfig(workers=2, gpus_per_cell=gpus_per_cell))]
+    else:
+        grids += [("2 local Ray workers", GridConfig(workers=2))]
     out = []
     with tempfile.TemporaryDirectory() as root:
-        cfg = tiny_eval_plan(pathlib.Path(root))
+        cfg = dataclasses.replace(tiny_eval_plan(pathlib.Path(root)), tasks=EVAL_PLAN_TASKS[:tasks])
         cells = len(cfg.methods) * len(cfg.tasks)
-        for name, grid in (("this process", GridConfig(workers=1)), ("2 local Ray workers", GridConfig(workers=2))):
+        for i, (name, grid) in enumerate(grids):
             t0 = time.perf_counter()
-            evaluate(dataclasses.replace(cfg, ray=grid, out_dir=f"{root}/{grid.workers}"), log=lambda s: None)
+            evaluate(dataclasses.replace(cfg, ray=grid, out_dir=f"{root}/{i}"), log=lambda s: None)
             s = time.perf_counter() - t0
             out.append([f"eval-plan tiny grid, {name}", str(cells), f"{s:.2f}", f"{cells / s:.2f}",
-                        "Ray start-up included" if grid.workers > 1 else "compiles included"])
-        ray.shutdown()
+                        "compiles included" + (", Ray start-up included" if i else "")])
+            ray.shutdown()
     return out
 
 

@@ -5,7 +5,10 @@
 #   bash bench/fetch_gpu_wheels.sh
 # Sets (MiB): .whl/jax 7 (flax, optax, orbax and their needs: every stage), .whl/sim 27 (MuJoCo,
 # MJX, metaworld), .whl/torch 9 (diffusers, peft, open-clip-torch's BPE vocabulary), .whl/dmc 22 (dm_control, lxml),
-# .whl/tensorstore 21 (orbax's store; the image has one: carry it only if the image's fails).
+# .whl/tensorstore 21 (orbax's store; the image has one: carry it only if the image's fails),
+# .whl/ray 22 (Ray core for the grids, which the image lacks: its 81 MB wheel unpacked without the
+# Java jars and the libraries on top of core (data, serve, train, tune, rllib, llm), binaries
+# stripped, one .tar.xz that gpu.sh unpacks into its site folder; plus Ray's small needs).
 # Trimmed: mujoco's experimental/ and C headers, dm_control's locomotion/manipulation/composer/
 # blender (the suite needs none), and metaworld's textures are shrunk to at most 256 px (the
 # benchmarks time rendering at the same resolution; pixel-parity tests run on CPU, not here).
@@ -30,6 +33,17 @@ fetch sim mujoco==3.17.0 mujoco-mjx==3.17.0 trimesh==5.2.5 metaworld==3.1.1 gymn
   glfw pyopengl
 fetch torch diffusers==0.43.0 peft==0.22.0 open-clip-torch==3.3.0  # open-clip: only its CLIP BPE vocabulary
 fetch dmc dm-control==1.0.50 dm-env dm-tree lxml==6.2.1
+fetch ray ray==2.61.0 click jsonschema jsonschema-specifications referencing rpds-py attrs
+
+pack_ray() {  # the Ray wheel -> .whl/ray/ray-<version>-core.tar.xz (trimmed and stripped, as installed)
+  local whl; whl=$(ls .whl/ray/ray-*.whl)
+  local dir; dir=$(mktemp -d)
+  (cd "$dir" && unzip -q "$OLDPWD/$whl" && rm -rf ray/jars ray/rllib ray/data ray/serve ray/train ray/tune ray/llm &&
+    strip --strip-unneeded ray/_raylet.so ray/core/src/ray/raylet/raylet ray/core/src/ray/gcs/gcs_server &&
+    tar cf - . | xz -9 -T0 > "$OLDPWD/${whl%%-cp*}-core.tar.xz")
+  rm -rf "$dir" "$whl"
+}
+pack_ray
 
 trim() {  # trim WHEEL_GLOB PATH...   (paths inside the wheel to delete)
   local whl; whl=$(ls .whl/*/$1); shift
