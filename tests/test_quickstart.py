@@ -110,6 +110,13 @@ def test_stage_made_with_other_settings_is_refused_naming_it(first_run):
         run_miniature(dataclasses.replace(cfg, indomain_steps=cfg.indomain_steps + 1))
 
 
+def test_only_the_stages_the_methods_read_are_built(tmp_path):
+    cfg = tiny_config(tmp_path, tmp_path / "prior")
+    assert miniature.needed_stages(cfg) == ("demos", "indomain", "idm", "prior_finetuned")
+    assert miniature.needed_stages(dataclasses.replace(cfg, methods=("oracle",))) == ("demos", "idm")
+    assert miniature.needed_stages(dataclasses.replace(cfg, methods=("vanilla", "pa"))) == ("demos", "indomain", "idm")
+
+
 def test_bad_values_are_refused_before_any_work(tmp_path):
     cfg = tiny_config(tmp_path / "out", tmp_path / "no_prior")
     with pytest.raises(UserError, match="wrong side"):

@@ -550,6 +550,13 @@ def method_needs(cfg: MiniatureConfig, mode: str) -> tuple[str, ...]:
     return ("idm",) + (("indomain",) if comp and comp.uses_small else ()) + (("prior_finetuned",) if mode == "finetune" else ())
 
 
+def needed_stages(cfg: MiniatureConfig) -> tuple[str, ...]:
+    """The stage folders the table's methods read, in :data:`STAGES` order (the oracle pilot's: the
+    demos and the IDM, no video model)."""
+    needed = {"demos"}.union(*(method_needs(cfg, m) for m in cfg.methods))
+    return tuple(name for name in STAGES if name in needed)
+
+
 def miniature_cells(cfg: MiniatureConfig, prior: str, todo_stages: Sequence[str],
                     todo_cells: Sequence[tuple[str, str]], todo_scores: Sequence[str],
                     todo_domain: Sequence[str] = ()) -> list[Cell]:
@@ -592,8 +599,7 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     todo_domain = () if own_domain is not None else DATASETS
     own_domain = own_domain or {}
     settings = stage_settings(cfg, prior_path, prior, out)
-    stages = {name: Stage(out / name, settings[name]) for name in STAGES
-              if name != "prior_finetuned" or "finetune" in cfg.methods}
+    stages = {name: Stage(out / name, settings[name]) for name in needed_stages(cfg)}
     finished = [name for name, st in stages.items() if st.done()]
     for name in finished:
         say(f"reusing {STAGES[name]}: {stages[name].path}")
