@@ -81,7 +81,8 @@ class CellCache:
 SINGLE_THREAD_FLAGS = "--xla_cpu_multi_thread_eigen=false"  # XLA_FLAGS of a worker with one core
 
 
-# what a worker takes of the driver's environment (a verb's share_accelerator_with_torch sets them before JAX starts)
+# what a worker takes of the driver's environment, set or unset as there (a verb's share_accelerator_with_torch sets
+# them before JAX starts)
 WORKER_ENV = ("XLA_PYTHON_CLIENT_PREALLOCATE", "XLA_PYTHON_CLIENT_MEM_FRACTION")
 
 
@@ -173,6 +174,8 @@ class _Worker:
     def __init__(self, cores: list[int], env: dict[str, str]):
         if cores:  # before JAX starts its CPU backend in this process
             os.sched_setaffinity(0, cores)
+        for key in WORKER_ENV:  # the driver's JAX memory settings, not what the node's Ray was started with
+            os.environ.pop(key, None)
         os.environ.update(env)
         from a2a_jax.runtime import setup
 

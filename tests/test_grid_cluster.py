@@ -71,7 +71,7 @@ def jax_share(log):
 
 def test_workers_sharing_a_card_each_take_their_fraction_of_jaxs_share(cluster, monkeypatch):
     c, gpu, _ = cluster
-    monkeypatch.delenv("XLA_PYTHON_CLIENT_MEM_FRACTION", raising=False)
+    monkeypatch.delenv("XLA_PYTHON_CLIENT_MEM_FRACTION", raising=False)  # the nodes' Ray may hold another value
     halves = [Cell(("half", i), jax_share, num_gpus=0.5, num_cpus=0.5) for i in range(2)]
     got = _grid(halves + [Cell(("whole",), jax_share, num_gpus=1)], GridConfig(address=c.address, workers=2))
     assert {k: r["share"] for k, r in got.items()} == {("half", 0): "0.375", ("half", 1): "0.375", ("whole",): None}
