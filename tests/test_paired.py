@@ -54,7 +54,7 @@ def test_report_rows_and_verdict_line():
     assert "| Inverse Prob. Adaptation | unseen | 8     | +100.0" in text
     assert "| Inverse Prob. Adaptation | all    | 16    | +50.0" in text
     assert "verdict: reproduced" in text and "p = 0.008" in text
-    assert "verdict" not in paired_report([r for r in rows if r["method"] == ind], ("s",), ("u",))
+    assert paired_report([r for r in rows if r["method"] == ind], ("s",), ("u",)) == ""  # nothing pairs with it
 
 
 def test_unseen_tasks_rule_takes_oracle_solved_tasks_below_the_ceiling():

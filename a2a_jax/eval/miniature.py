@@ -655,18 +655,18 @@ def run_miniature(cfg: MiniatureConfig, log: Callable[[str], None] = functools.p
     scores = {METHODS[m]: scores[m] for m in scored}
     scores.update(reference_errors(cfg, prior.codec, Demos(out / "demos"), indomain_config(cfg, out).model.frames + 1))
     ev.mark(True)
-    text = "\n\n".join([
+    text = "\n\n".join(part for part in [
         domain_text,
         "## Visual planning (closed loop)\n\n" + markdown(plan),
         paired_report(rows, cfg.seen_tasks, cfg.unseen_tasks, base=METHODS["indomain"],
                       methods=(METHODS["ipa"], METHODS["pa"]), claim=METHODS["ipa"]),
-        *([unseen_rule(plan, cfg)] if {"oracle", "indomain"} <= set(cfg.methods) else []),
+        unseen_rule(plan, cfg) if {"oracle", "indomain"} <= set(cfg.methods) else "",
         "## Policy discrimination: TADPoLe margin, expert − suboptimal (mean per-step reward; > 0 ranks the "
-        "expert first)\n\n" + score_table(scores, cfg, "margin", "margin w/", "+.3f"),
+        "expert first)\n\n" + score_table(scores, cfg, "margin", "margin w/", "+.3f") if scored else "",
         f"## Continued denoising: pixel MSE to the real frames (noise level {cfg.scores.continued.noise_level}, "
         f"{cfg.scores.continued.num_steps} DDIM steps; lower is better)\n\n"
         + score_table(scores, cfg, "continued_mse", "MSE w/", ".4f"),
-        f"(* = seen task; mean ± sample std over seeds; device: {jax.devices()[0].device_kind})"])
+        f"(* = seen task; mean ± sample std over seeds; device: {jax.devices()[0].device_kind})"] if part)
     (out / "table.md").write_text(text + "\n")
     log(text)
     say(f"reused: {', '.join(reused) if reused else 'nothing (cold run)'}; done in {time.perf_counter() - t0:.0f}s; "

@@ -88,7 +88,8 @@ def paired_report(rows: Sequence[dict], seen: Sequence[str], unseen: Sequence[st
                   base: str = "In-Domain-Only", methods: Sequence[str] = ("Inverse Prob. Adaptation", "Prob. Adaptation"),
                   claim: str = "Inverse Prob. Adaptation") -> str:
     """Markdown: each of ``methods`` present minus ``base`` on the unseen and on all tasks, then the
-    verdict line from ``claim`` − ``base`` on the unseen tasks (none when either is missing)."""
+    verdict line from ``claim`` − ``base`` on the unseen tasks (none when either is missing); "" when no
+    method pairs with ``base``."""
     present = {r["method"] for r in rows}
     table = [("method − " + base, "tasks", "pairs", "difference (points)", "95% interval", "McNemar p")]
     stats = {}
@@ -100,6 +101,8 @@ def paired_report(rows: Sequence[dict], seen: Sequence[str], unseen: Sequence[st
             s = stats[m, name] = paired_difference(a, b)
             table.append((m, name, str(s["n"]), f"{s['difference']:+.1f}", f"[{s['low']:+.1f}, {s['high']:+.1f}]",
                           f"{s['p']:.3f}"))
+    if len(table) == 1:
+        return ""
     text = ("## Paired differences (same initial states; 95% bootstrap interval over rollouts, exact McNemar p)\n\n"
             + markdown_table(table))
     if (claim, "unseen") in stats:
