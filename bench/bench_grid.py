@@ -25,6 +25,7 @@ os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
 import numpy as np  # noqa: E402
 
 import a2a_jax  # noqa: E402
+from a2a_jax.errors import UserError  # noqa: E402
 from a2a_jax.grid import Cell, GridConfig, run_grid  # noqa: E402
 from a2a_jax.tables import markdown_table  # noqa: E402
 
@@ -69,6 +70,8 @@ def main() -> None:
     ap.add_argument("--gpus-per-cell", type=float, default=0.0,
                     help="eval-plan on Ray with this share of a GPU per worker (0.5 on one card: 1 and 2 workers)")
     args = ap.parse_args()
+    if not 0 <= args.gpus_per_cell <= 1:
+        ap.error(f"--gpus-per-cell {args.gpus_per_cell:g}: a share of one GPU, between 0 and 1")
     if args.tiny:
         args.cells, args.cell_s = 4, 0.1
     import ray
@@ -106,7 +109,10 @@ def main() -> None:
         ray.shutdown()
         cluster.shutdown()
     if args.eval_plan:
-        rows += eval_plan_rows(args.tasks, args.gpus_per_cell)
+        try:
+            rows += eval_plan_rows(args.tasks, args.gpus_per_cell)
+        except UserError as e:  # e.g. --gpus-per-cell where Ray sees no GPU
+            ap.error(str(e))
     print(f"device: {device()}")
     print(markdown_table(rows))
 

@@ -58,6 +58,8 @@ def main() -> None:
     cfg = load_config(IndomainTrainConfig, "indomain" if args.paper else "indomain_tiny")
     m, dtype = cfg.model, PRECISIONS[args.precision]
     batch = args.batch or cfg.batch_size
+    if args.microbatches < 1 or batch % args.microbatches:
+        p.error(f"--microbatches {args.microbatches} must divide the training batch {batch}")
     model = IndomainUNet(m, dtype=dtype)
     device = jax.devices()[0]
     data = synthetic_clips(max(batch, 16), m.frames, m.latent_size, 8, m.text_dim, channels=m.latent_channels)
@@ -71,14 +73,14 @@ def main() -> None:
     t0 = time.perf_counter()
     lowered = train_step.lower(state, latents, text, schedule, seed, **static)
     step_flops = _flops(lowered)
-    lowered.compile()
+    step = lowered.compile()  # the timed steps run this program (a jit call would compile it again)
     compile_s = time.perf_counter() - t0
     for _ in range(2):
-        state, metrics = train_step(state, latents, text, schedule, seed, **static)
+        state, metrics = step(state, latents, text, schedule, seed)
     jax.block_until_ready(metrics)
     t = time.perf_counter()
     for _ in range(args.steps):
-        state, metrics = train_step(state, latents, text, schedule, seed, **static)
+        state, metrics = step(state, latents, text, schedule, seed)
     jax.block_until_ready((state, metrics))
     steps_per_s = args.steps / (time.perf_counter() - t)
 

@@ -141,11 +141,11 @@ def time_loop(cfg: SuperviseConfig, task: str, source, rounds: int) -> tuple[flo
     the agent's own actions (the first compiles its planner)."""
     import json
 
-    from a2a_jax.rl.supervise import evaluate, run_parts
+    from a2a_jax.rl.supervise import evaluate, run_parts, sampleable_rows
 
     per_round, t = cfg.steps_per_round, cfg.tdmpc
     seed_rounds = 1
-    while seed_rounds * per_round * (1 - t.horizon / cfg.episode_length) < t.batch_size:
+    while sampleable_rows(cfg, seed_rounds * per_round) < t.batch_size:
         seed_rounds += 1
     cfg = dataclasses.replace(cfg, train_steps=(seed_rounds + rounds) * per_round, ckpt_every=10**6, gif_episodes=0,
                               tdmpc=dataclasses.replace(t, seed_steps=seed_rounds * per_round, horizon_init=t.horizon))

@@ -241,6 +241,12 @@ def round_keys(key: jax.Array, r: int) -> jax.Array:
     return jax.random.split(jax.random.fold_in(key, r), 4)
 
 
+def sampleable_rows(cfg: SuperviseConfig, collected: int) -> int:
+    """Replay rows that can start a ``tdmpc.horizon``-step sub-trajectory after ``collected`` agent
+    steps (each episode's last ``horizon`` rows cannot)."""
+    return collected - (collected // cfg.episode_length) * cfg.tdmpc.horizon
+
+
 def train_round(cfg: SuperviseConfig, parts: RunParts, key: jax.Array, agent, replay, updates: int, r: int):
     """Round ``r`` of the run of ``key``: episodes, their rewards into the replay buffer, then
     TD-MPC updates up to the collected agent steps. Returns ``(agent, replay, updates, row)``
@@ -262,7 +268,7 @@ def train_round(cfg: SuperviseConfig, parts: RunParts, key: jax.Array, agent, re
     collected = step + per_round
     metrics: dict[str, Any] = {}
     if collected >= cfg.tdmpc.seed_steps:
-        sampleable = collected - (collected // cfg.episode_length) * cfg.tdmpc.horizon
+        sampleable = sampleable_rows(cfg, collected)
         if sampleable < cfg.tdmpc.batch_size:
             raise ConfigError(f"only {sampleable} replay rows can start a {cfg.tdmpc.horizon}-step sub-trajectory "
                              f"at agent step {collected}, fewer than batch_size {cfg.tdmpc.batch_size}: raise "
