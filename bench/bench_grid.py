@@ -18,6 +18,7 @@ import os
 import sys
 import tempfile
 import time
+from typing import Callable
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
@@ -77,25 +78,32 @@ def main() -> None:
     import ray
 
     rows = [["what", "cells", "seconds", "cells/s", "note"]]
+
+    def add(*new: list[str]) -> None:  # kept for the table, and printed now: a run stopped at a limit still shows it
+        for row in new:
+            rows.append(row)
+            print("| " + " | ".join(row) + " |", flush=True)
+
+    print(f"device: {device()}", flush=True)
     t0 = time.perf_counter()
     ray.init(address="local", num_cpus=len(os.sched_getaffinity(0)), include_dashboard=False, logging_level="ERROR",
              log_to_driver=False)
     ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
     start = time.perf_counter() - t0
-    rows.append(["ray.init (local)", "-", f"{start:.2f}", "-", "start-up of the local Ray"])
+    add(["ray.init (local)", "-", f"{start:.2f}", "-", "start-up of the local Ray"])
     address = ray.get_runtime_context().gcs_address  # this local Ray named as a cluster: Ray even at 1 worker
     one, _ = grid_seconds(1, 0.0, GridConfig(address=address, workers=1))
-    rows.append(["1 empty cell, 1 worker", "1", f"{one:.2f}", "-", "a worker's start (its process) + one cell"])
+    add(["1 empty cell, 1 worker", "1", f"{one:.2f}", "-", "a worker's start (its process) + one cell"])
     n = 4 * args.cells
     wall, per = grid_seconds(n, 0.0, GridConfig(address=address, workers=1))
-    rows.append([f"{n} empty cells, 1 worker", str(n), f"{wall:.2f}", f"{1 / per:.0f}",
+    add([f"{n} empty cells, 1 worker", str(n), f"{wall:.2f}", f"{1 / per:.0f}",
                  f"overhead per cell {per * 1e3:.1f} ms (first to last cell done)"])
     here, _ = grid_seconds(args.cells, args.cell_s, GridConfig(workers=1))
-    rows.append([f"busy cells ({args.cell_s:g} s), this process", str(args.cells), f"{here:.2f}",
+    add([f"busy cells ({args.cell_s:g} s), this process", str(args.cells), f"{here:.2f}",
                  f"{args.cells / here:.2f}", "no Ray"])
     for name, grid in (("1 local Ray worker", GridConfig(address=address, workers=1)),
                        ("2 local Ray workers", GridConfig(workers=2))):  # 2: pinned to a core each
-        rows.append(busy_row(name, args, grid, here))
+        add(busy_row(name, args, grid, here))
     ray.shutdown()
     if not args.tiny:
         from ray.cluster_utils import Cluster
@@ -105,22 +113,21 @@ def main() -> None:
             cluster.add_node(num_cpus=1)
         ray.init(address=cluster.address, logging_level="ERROR", log_to_driver=False)
         ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
-        rows.append(busy_row("2-node cluster (1 CPU each, simulated)", args, GridConfig(address=cluster.address), here))
+        add(busy_row("2-node cluster (1 CPU each, simulated)", args, GridConfig(address=cluster.address), here))
         ray.shutdown()
         cluster.shutdown()
     if args.eval_plan:
         try:
-            rows += eval_plan_rows(args.tasks, args.gpus_per_cell)
+            eval_plan_rows(args.tasks, args.gpus_per_cell, add)
         except UserError as e:  # e.g. --gpus-per-cell where Ray sees no GPU
             ap.error(str(e))
-    print(f"device: {device()}")
     print(markdown_table(rows))
 
 
 EVAL_PLAN_TASKS = ("reach", "door-close", "drawer-close", "button-press")
 
 
-def eval_plan_rows(tasks: int, gpus_per_cell: float) -> list[list[str]]:
+def eval_plan_rows(tasks: int, gpus_per_cell: float, add: Callable[..., None]) -> None:
     """eval-plan's tiny grid on ``tasks`` tasks (2 cells each) in this process and on Ray: 2 local
     workers, or with ``gpus_per_cell`` (e.g. 0.5 on one card) 1 worker of a whole card and
     2 workers of that share each."""
@@ -140,7 +147,6 @@ def eval_plan_rows(tasks: int, gpus_per_cell: float) -> list[list[str]]:
                   (f"2 Ray workers, {gpus_per_cell:g} GPU each", GridConfig(workers=2, gpus_per_cell=gpus_per_cell))]
     else:
         grids += [("2 local Ray workers", GridConfig(workers=2))]
-    out = []
     with tempfile.TemporaryDirectory() as root:
         cfg = dataclasses.replace(tiny_eval_plan(pathlib.Path(root)), tasks=EVAL_PLAN_TASKS[:tasks])
         cells = len(cfg.methods) * len(cfg.tasks)
@@ -148,10 +154,9 @@ def eval_plan_rows(tasks: int, gpus_per_cell: float) -> list[list[str]]:
             t0 = time.perf_counter()
             evaluate(dataclasses.replace(cfg, ray=grid, out_dir=f"{root}/{i}"), log=lambda s: None)
             s = time.perf_counter() - t0
-            out.append([f"eval-plan tiny grid, {name}", str(cells), f"{s:.2f}", f"{cells / s:.2f}",
-                        "compiles included" + (", Ray start-up included" if i else "")])
+            add([f"eval-plan tiny grid, {name}", str(cells), f"{s:.2f}", f"{cells / s:.2f}",
+                 "compiles included" + (", Ray start-up included" if i else "")])
             ray.shutdown()
-    return out
 
 
 if __name__ == "__main__":

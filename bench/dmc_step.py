@@ -6,11 +6,11 @@ markdown table naming the device.
 
     python bench/dmc_step.py                                                 # CPU: both backends at 1, 64 envs
     python bench/dmc_step.py --task dmc-dog-walk --physics backend=mujoco    # (MJX dog compiles 4-15 min on CPU)
-    python bench/dmc_step.py --envs 1,64,1024,4096 --steps 100 --physics ""  # GPU (auto: MJX)
+    python bench/dmc_step.py --envs 1,64,1024,4096 --steps 100 --physics backend=mjx  # GPU
     python bench/dmc_step.py --physics backend=mjx "backend=mjx max_geom_pairs=8 max_contact_points=16"
 
 Each ``--physics`` entry is a space-separated list of ``DmcPhysicsConfig`` overrides ("" =
-defaults: backend auto, i.e. C MuJoCo on CPU, MJX on an accelerator). "first call s" is a fresh
+defaults: C MuJoCo). "first call s" is a fresh
 env's reset plus its first rollout (compiling included); each steps/s is the fastest of
 ``--repeats`` timed repeats (this shared CPU's load moves the figures up to 2x between runs).
 """
@@ -27,7 +27,6 @@ from timing import seconds_per_call
 
 import a2a_jax
 from a2a_jax.config import from_dict, merge, parse_overrides, to_dict
-from a2a_jax.envs.base import physics_backend
 from a2a_jax.envs.dmc.env import DmcConfig, DmcPhysicsConfig, make_env, random_policy, rollout
 from a2a_jax.tables import markdown_table
 
@@ -106,7 +105,7 @@ def main() -> None:
         physics = physics_variant(overrides)
         for n in (int(x) for x in args.envs.split(",")):
             first, rate = batched_rate(args.task, physics, n, args.steps, args.repeats)
-            host = physics_backend(physics.backend) == "mujoco"
+            host = physics.backend == "mujoco"
             what = f"C MuJoCo backend, {physics.threads or os.cpu_count()} threads" if host else f"MJX on {device}"
             rows.append((what, overrides or "default", str(n), f"{rate:,.0f}", f"{n_sub * rate:,.0f}", f"{first:.1f}"))
             print(rows[-1], flush=True)

@@ -3,12 +3,12 @@ expert in the loop, one jitted scan) beside CPU ``metaworld`` in the same run, p
 frames/s. Prints a table.
 
     python bench/env_step.py --physics backend=mujoco backend=mjx --envs 1,16,64   # CPU: both backends
-    python bench/env_step.py --envs 1,64,1024,4096 --steps 100 # GPU (see bench/gpu.sh)
-    python bench/env_step.py --physics "" "solver_iterations=4 ls_iterations=8"  # compare settings
+    python bench/env_step.py --physics backend=mjx --envs 1,64,1024,4096 --steps 100  # GPU (see bench/gpu.sh)
+    python bench/env_step.py --physics backend=mjx "backend=mjx solver_iterations=4 ls_iterations=8"  # compare settings
     python bench/env_step.py --breakdown 4096                  # where one physics step's time goes
 
 Each ``--physics`` entry is a space-separated list of ``PhysicsConfig`` overrides ("" = defaults:
-backend auto, i.e. C MuJoCo on CPU, MJX on an accelerator);
+C MuJoCo);
 the table gives the expert's success rate beside each speed, so a faster setting that breaks the
 task shows it.
 """
@@ -26,7 +26,6 @@ from timing import seconds_per_call
 
 import a2a_jax
 from a2a_jax.config import from_dict, merge, parse_overrides, to_dict
-from a2a_jax.envs.base import physics_backend
 from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
 from a2a_jax.envs.metaworld.rollout import expert_policy, first_success, rollout
 from a2a_jax.tables import markdown_table
@@ -128,7 +127,7 @@ def main() -> None:
         physics = physics_variant(overrides)
         for n in (int(x) for x in args.envs.split(",")):
             compile_s, rate, success = batched_rate(args.task, physics, n, args.steps, args.repeats)
-            host = physics_backend(physics.backend) == "mujoco"
+            host = physics.backend == "mujoco"
             what = f"C MuJoCo, {physics.threads or os.cpu_count()} threads" if host else f"MJX on {device}"
             rows.append((what, overrides or "default", str(n), f"{rate:,.0f}",
                          f"{5 * rate:,.0f}", f"{success:.0%} in {args.steps} steps", f"{compile_s:.0f}"))

@@ -5,7 +5,7 @@
 # grid; .whl/tensorstore only if the image's tensorstore fails) and .gl; the prior stage also outputs/gpu.
 #   bash bench/gpu.sh                 # every stage
 #   bash bench/gpu.sh env indomain    # chosen stages
-# env's physics sets: PHYSICS_SETS, ';'-separated PhysicsConfig overrides (an empty one: the default).
+# env's physics sets: PHYSICS_SETS, ';'-separated PhysicsConfig overrides of MJX (an empty one: MJX's defaults).
 # Each stage runs under its own time limit (seconds: LIMIT_<stage>, else STAGE_LIMIT) so one slow
 # stage can't starve the rest of a call; logs go to $OUT/<stage>.log when $OUT is set.
 set -o pipefail
@@ -60,13 +60,14 @@ miniature() {  # a2a quickstart config=miniature_gpu in /tmp/mini (MINI_ARGS: ov
 run_stage() {
   case $1 in
     env) local sets; IFS=';' read -ra sets <<< "${PHYSICS_SETS-;cull_clearance=-1;solver_iterations=4 ls_iterations=8}"
-         [ ${#sets[@]} -eq 0 ] && sets=("")  # PHYSICS_SETS="": the default physics only
+         [ ${#sets[@]} -eq 0 ] && sets=("")  # PHYSICS_SETS="": MJX's default physics only
+         sets=("${sets[@]/#/backend=mjx }")
          stage env python3 bench/env_step.py --envs "${ENVS:-4096}" --steps "${STEPS:-50}" \
            --physics "${sets[@]}" --render-sizes 512 --render-frames "${RENDER_FRAMES:-64}" ;;
-    envparts) stage envparts python3 bench/env_step.py --breakdown "${ENVS:-4096}" --physics "" "cull_clearance=-1" ;;
+    envparts) stage envparts python3 bench/env_step.py --breakdown "${ENVS:-4096}" --physics "" "cull_clearance=-1" ;;  # MJX's step
     dmc) stage dmc python3 bench/dmc_step.py --envs "${ENVS:-1,64,1024,4096}" --steps 100 \
-           --physics "" "max_geom_pairs=8 max_contact_points=16"
-         stage dmc-dog python3 bench/dmc_step.py --task dmc-dog-walk --envs "${ENVS:-1,64,1024,4096}" --steps 100 --physics "" ;;
+           --physics backend=mjx "backend=mjx max_geom_pairs=8 max_contact_points=16"
+         stage dmc-dog python3 bench/dmc_step.py --task dmc-dog-walk --envs "${ENVS:-1,64,1024,4096}" --steps 100 --physics backend=mjx ;;
     memory) stage memory python3 bench/indomain_memory.py --paper --precision bfloat16 ${MEM_ARGS:---microbatches 1,4 --batches 1,15} ;;
     indomain) stage indomain python3 bench/bench_indomain.py --paper --precision bfloat16 --steps 10 --sample-batches 1,16
               stage indomain-parts4 python3 bench/bench_indomain.py --paper --precision bfloat16 --steps 10 --sample-batches 1 --microbatches 4 ;;

@@ -8,7 +8,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from a2a_jax.envs.base import physics_backend
 from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
 from a2a_jax.envs.metaworld.rollout import expert_policy, first_success, rollout
 from a2a_jax.errors import UserError
@@ -91,9 +90,10 @@ def test_expert_succeeds_and_state_is_reusable():
 
 
 def test_backend_names():
-    assert physics_backend("auto") == ("mujoco" if jax.default_backend() == "cpu" else "mjx")
-    with pytest.raises(UserError, match="physics.backend 'bullet'.*mujoco"):
-        physics_backend("bullet")
+    assert MetaWorldConfig(task="reach").physics.backend == "mujoco"  # on every device (BackendConfig)
+    for name in ("bullet", "auto"):
+        with pytest.raises(UserError, match=f"physics.backend '{name}'.*mujoco"):
+            make_env(MetaWorldConfig(task="reach", physics=PhysicsConfig(backend=name)))
 
 
 def test_nonfinite_state_is_flagged_and_frozen():

@@ -67,7 +67,6 @@ from a2a_jax.data.format import (
     write_manifest,
     write_npz,
 )
-from a2a_jax.envs.base import physics_backend
 from a2a_jax.envs.metaworld.env import MetaWorldConfig, PhysicsConfig, make_env
 from a2a_jax.envs.metaworld.experts import noisy_expert
 from a2a_jax.envs.metaworld.rollout import first_success
@@ -458,7 +457,7 @@ def _collect(cfg: CollectConfig, root: pathlib.Path, log: Callable[[str], None],
     if agent is not None:
         cfg = dataclasses.replace(cfg, agent_step=agent.step)  # recorded: a resume must use this checkpoint
         log(f"[collect] expert: TD-MPC agent {cfg.agent} ({agent.task}, agent step {agent.step}), eval-mode planning, "
-            f"physics {physics_backend(agent.physics.backend)}")
+            f"physics {agent.physics.backend}")
     for stale in remove_temp_files(root):
         log(f"[collect] removed unfinished {stale}")
     plans, done = plan_shards(cfg), finished_shards(root, cfg)

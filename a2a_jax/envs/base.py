@@ -93,23 +93,25 @@ BACKENDS = ("mujoco", "mjx")
 
 @dataclasses.dataclass(frozen=True)
 class BackendConfig:
-    """Which engine steps an env's physics (MetaWorld, DMC; the point mass is MJX only)."""
+    """Which engine steps an env's physics (MetaWorld, DMC; the point mass is MJX only).
 
-    # "mujoco" (C MuJoCo on the host, the reference's own model), "mjx", "auto": mujoco on CPU, else mjx
-    backend: str = setting("auto", choices=("auto",) + BACKENDS)
+    ``mujoco`` (the default, on every device): C MuJoCo on the host, the reference's own model;
+    ``mjx``: MJX on the JAX device. MJX compiles one program per task and env count (on an H200
+    61-98 s for MetaWorld, on a 2-core CPU ~2.5 min) and overtakes C MuJoCo only at thousands of
+    envs (H200, drawer-open, 4,096 envs: 68,893 env steps/s; C MuJoCo on that host's CPU: 3,665 per
+    process at 1 env), a batch none of the paper's protocols steps (docs/envs.md)."""
+
+    backend: str = setting("mujoco", choices=BACKENDS)
     threads: int = setting(0, min=0)  # mujoco: host threads stepping the envs (0: one per core)
 
 
-def physics_backend(name: str) -> str:
-    """``physics.backend`` resolved: ``"auto"`` is ``"mujoco"`` (C MuJoCo) when JAX runs on the
-    CPU, else ``"mjx"``; unknown names are refused."""
+def check_backend(name: str) -> str:
+    """``name`` if it is a physics backend; one line naming the valid ones otherwise."""
     from a2a_jax.errors import UserError
 
-    if name == "auto":
-        return "mujoco" if jax.default_backend() == "cpu" else "mjx"
     if name not in BACKENDS:
-        raise UserError(f"physics.backend {name!r} is not one of auto, {', '.join(BACKENDS)}; set physics.backend=mujoco "
-                        "(C MuJoCo, CPU) or mjx")
+        raise UserError(f"physics.backend {name!r} is not one of {', '.join(BACKENDS)}; set physics.backend=mujoco "
+                        "(C MuJoCo on the host) or mjx (MJX on the JAX device)")
     return name
 
 

@@ -49,7 +49,7 @@ from jax.sharding import Mesh
 
 from a2a_jax.checkpoints import Checkpoints, resume
 from a2a_jax.config import ConfigError, setting
-from a2a_jax.envs.base import BackendConfig, first_env, physics_backend
+from a2a_jax.envs.base import BackendConfig, first_env
 from a2a_jax.envs.names import parse_task
 from a2a_jax.envs.registry import make_task_env, rl_tasks
 from a2a_jax.envs.wrappers import action_repeat
@@ -311,7 +311,7 @@ def _train_run(cfg, task, seed, run_dir, parts: RunParts, on_round) -> RunResult
     evals = jsonl_keep(eval_path, latest)
     start = int(state["progress"]["round"])
     per_round = cfg.steps_per_round
-    backend = "mjx" if parse_task(task).suite == "pointmass" else physics_backend(cfg.physics.backend)
+    backend = "mjx" if parse_task(task).suite == "pointmass" else cfg.physics.backend
     print(f"[supervise] {task} seed {seed}: {cfg.reward.method}, {cfg.rounds} rounds x {cfg.n_envs} envs x "
           f"{cfg.episode_length} steps, physics {backend}, buffer {cfg.buffer_capacity}, out {run_dir}", flush=True)
     progress = Progress("supervise", cfg.rounds, unit="rounds", start=start, what=f"{task} seed {seed}: compiling")

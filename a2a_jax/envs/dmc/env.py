@@ -1,8 +1,8 @@
 """Batched DeepMind Control humanoid / dog tasks, with the env API of
 :class:`a2a_jax.envs.base.Env`: ``reset(key, n_envs) -> State`` and ``step(State, action (B, nu))
 -> State``, jitted, vmapped, on one of two physics backends (``DmcPhysicsConfig.backend``, see
-:mod:`sim`): C MuJoCo on the suite's own model (the CPU default) or MJX on its MJX-ready
-conversion (the accelerator default).
+:mod:`sim`): C MuJoCo on the suite's own model (the default) or MJX on its MJX-ready
+conversion.
 
 One env step = one dm_control control step = ``n_sub_steps`` physics steps (humanoid 5, dog 3, at
 5 ms) with ``ctrl = action`` (unclipped, as dm_control; MuJoCo clamps inside); TD-MPC's action
@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from a2a_jax.envs.base import BackendConfig, Env, State, finite, freeze, physics_backend
+from a2a_jax.envs.base import BackendConfig, Env, State, check_backend, finite, freeze
 from a2a_jax.envs.dmc import check_task, tasks
 from a2a_jax.envs.dmc import reset as reset_lib
 from ports.dmc_mjx import ConvertOptions
@@ -191,12 +191,11 @@ def _cached_env(config: DmcConfig) -> DmcEnv:
 
 def make_env(task: str | DmcConfig, **overrides) -> DmcEnv:
     """``make_env("dmc-dog-walk", episode_length=500)`` or ``make_env(DmcConfig(...))``; cached per
-    config (``physics.backend`` resolved) so compiled functions are shared by every caller in a
-    process."""
+    config so compiled functions are shared by every caller in a process."""
     config = task if isinstance(task, DmcConfig) else DmcConfig(task=task, **overrides)
     check_task(config.task)
-    backend = physics_backend(config.physics.backend)
-    return _cached_env(dataclasses.replace(config, physics=dataclasses.replace(config.physics, backend=backend)))
+    check_backend(config.physics.backend)
+    return _cached_env(config)
 
 
 def random_policy(state: State, key) -> jax.Array:

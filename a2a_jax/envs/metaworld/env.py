@@ -1,7 +1,7 @@
 """Batched MetaWorld v3 tasks, brax-style: ``reset(key, n_envs) -> State`` and
 ``step(State, action (B, 4)) -> State``, jitted and vmapped over envs, on one of two physics
 backends (``PhysicsConfig.backend``): C MuJoCo on metaworld's own model (:mod:`host_sim`, the
-CPU default) or MJX on its MJX-ready conversion (:mod:`sim`, the accelerator default).
+default) or MJX on its MJX-ready conversion (:mod:`sim`).
 
 Semantics follow ``metaworld.SawyerXYZEnv`` (goal hidden, as the paper): the action's xyz
 moves the mocap by ``action_scale`` (clipped to the mocap box), its last entry drives the
@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 
 from a2a_jax.config import setting
-from a2a_jax.envs.base import Env, State, finite, freeze, physics_backend
+from a2a_jax.envs.base import BackendConfig, Env, State, check_backend, finite, freeze
 from a2a_jax.envs.metaworld.sim import Sim
 from a2a_jax.envs.metaworld.task import INFO_KEYS, Task
 from a2a_jax.envs.metaworld.tasks import get_task
@@ -30,13 +30,11 @@ OBS_DIM, ACTION_DIM, FRAME_DIM, OBJ_DIM = 39, 4, 18, 14
 
 
 @dataclasses.dataclass(frozen=True)
-class PhysicsConfig:
-    """The physics backend; the other fields are the MJX port's collision simplification and
-    solver settings (see ports.metaworld_mjx), unused by ``mujoco``."""
+class PhysicsConfig(BackendConfig):
+    """The physics backend (``backend``, ``threads``: C MuJoCo on metaworld's own model, or MJX);
+    the other fields are the MJX port's collision simplification and solver settings (see
+    ports.metaworld_mjx), unused by ``mujoco``."""
 
-    # "mujoco" (C MuJoCo, metaworld's own model), "mjx", "auto": mujoco on CPU, else mjx
-    backend: str = setting("auto", choices=("auto", "mujoco", "mjx"))
-    threads: int = setting(0, min=0)  # mujoco: host threads stepping the envs (0: one per core)
     impl: str = setting("jax", choices=("jax", "warp"))  # "jax" or "warp" (MuJoCo Warp, GPU, where installed)
     solver_iterations: int = setting(10, min=1)  # constraint solver iterations per physics step
     ls_iterations: int = setting(10, min=1)  # line-search iterations per solver iteration
@@ -169,5 +167,5 @@ def make_env(task: str | MetaWorldConfig, **overrides) -> MetaWorldEnv:
     compiled functions are shared by every caller in a process."""
     config = task if isinstance(task, MetaWorldConfig) else MetaWorldConfig(task=task, **overrides)
     get_task(config.task)  # unknown names fail here, listing the valid ones
-    backend = physics_backend(config.physics.backend)
-    return _cached_env(dataclasses.replace(config, physics=dataclasses.replace(config.physics, backend=backend)))
+    check_backend(config.physics.backend)
+    return _cached_env(config)
