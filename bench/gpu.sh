@@ -81,7 +81,8 @@ run_stage() {
     tables) stage tables python3 bench/paper_tables.py --size paper ${TABLES_ARGS:-} ;;
     collect) stage collect python3 bench/bench_collect.py --paper ;;
     grid) stage grid python3 bench/bench_grid.py --tiny --eval-plan --tasks 4 --gpus-per-cell 0.5 ;;
-    *) echo "unknown stage $1 (env envparts dmc memory indomain animatediff adaptation planning tdmpc fvd collect grid prior miniature tables)"; return 2 ;;
+    minibench) stage minibench python3 bench/bench_miniature.py --sizes miniature_gpu --corpus-tasks 0 --prior-batches ;;
+    *) echo "unknown stage $1 (env envparts dmc memory indomain animatediff adaptation planning tdmpc fvd collect grid minibench prior miniature tables)"; return 2 ;;
   esac
 }
 
