@@ -6,7 +6,9 @@ timed round by round in turn (a shared CPU's load moves between processes; the f
   on jaxlib < 0.11, for MJX) and the newer ones (``runtime.unet_train_compiler_options``, what the
   step uses);
 * a 10-step DDIM plan of 4 envs with PA and IPA, each model called for its ε pair (2B rows) or
-  through ``composition.eps_pairs`` (ε_c alone, B rows, where no term of the mode reads ε_u).
+  through ``composition.eps_pairs`` (ε_c alone, B rows, where no term of the mode reads ε_u);
+* a normal draw of TADPoLe's noise shape (envs, windows, frames, h, w, 4) by ``jax.random.normal``
+  and by ``a2a_jax.rng.normal`` (the same values, drawn flat).
 
     taskset -c 0 python bench/cpu_programs.py     # the miniature's sizes (about 6 min)
     python bench/cpu_programs.py --tiny           # tiny models (about 2 min: every compile uncached)
@@ -113,6 +115,23 @@ def plan_rows(small_cfg: IndomainTrainConfig, prior_cfg: PriorConfig, rounds: in
     return rows
 
 
+def normal_rows(rounds: int, shape=(2, 12, 8, 16, 16, 4)) -> list[list[str]]:
+    """``jax.random.normal`` of an N-d shape against ``rng.normal`` (flat, reshaped): compile and run."""
+    from a2a_jax import rng
+
+    key, calls, compile_s, draws = jax.random.key(0), {}, {}, {}
+    for name, draw in (("jax.random.normal", jax.random.normal), ("rng.normal (flat, reshaped)", rng.normal)):
+        fn = jax.jit(lambda k, draw=draw: draw(k, shape))
+        t0 = time.perf_counter()
+        draws[name] = jax.block_until_ready(fn(key))
+        compile_s[name] = time.perf_counter() - t0
+        calls[name] = lambda fn=fn: fn(key)
+    same = all(bool((d == draws["jax.random.normal"]).all()) for d in draws.values())
+    best = fastest_rounds(calls, rounds)
+    return [[f"normal draw {shape}", f"{name}{' (same values)' if same and i else ''}", f"{compile_s[name]:.1f}",
+             f"{best[name]:.4f}"] for i, name in enumerate(calls)]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rounds", type=int, default=5, help="timed rounds (each variant once a round; the fastest counts)")
@@ -121,7 +140,8 @@ def main() -> None:
     small = load_config(IndomainTrainConfig, "indomain_tiny" if args.tiny else "indomain_miniature")
     prior_cfg = PriorConfig(model=small.model, text_len=4) if args.tiny else PriorConfig()
     prior_train = dataclasses.replace(indomain_train_config(PriorTrainConfig(prior=prior_cfg)), batch_size=4)
-    rows = train_step_rows("in-domain model", small, args.rounds)
+    rows = normal_rows(args.rounds)
+    rows += train_step_rows("in-domain model", small, args.rounds)
     rows += train_step_rows("prior", prior_train, args.rounds)
     rows += plan_rows(small, prior_cfg, args.rounds)
     print(f"device: {jax.devices()[0].device_kind}, XLA_FLAGS={os.environ.get('XLA_FLAGS', '')!r}, jax {jax.__version__}")

@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from a2a_jax import rng
 from a2a_jax.diffusion import (
     add_noise,
     assert_same_schedule,
@@ -18,6 +19,20 @@ from a2a_jax.diffusion import (
 )
 
 SCHED = make_schedule()
+
+
+@pytest.mark.parametrize("partitionable", [True, False])
+def test_flat_normal_draw_equals_jax_random_normal(partitionable):
+    """rng.normal draws flat and reshapes (fast to compile); the values are jax.random.normal's."""
+    key = jax.random.key(3)
+    with jax.threefry_partitionable(partitionable):
+        for shape, dtype in [((), jnp.float32), ((5,), jnp.float32), ((2, 3, 8, 4, 4, 4), jnp.float32),
+                             ((3, 5, 7), jnp.bfloat16)]:
+            np.testing.assert_array_equal(np.asarray(rng.normal(key, shape, dtype)),
+                                          np.asarray(jax.random.normal(key, shape, dtype)))
+            assert rng.normal(key, shape, dtype).shape == shape
+        jitted = jax.jit(lambda k: rng.normal(k, (2, 8, 4, 4, 4)))(key)
+        np.testing.assert_array_equal(np.asarray(jitted), np.asarray(jax.random.normal(key, (2, 8, 4, 4, 4))))
 
 
 def test_linear_schedule_is_animatediff_betas_and_matches_iterated_forward_process():

@@ -7,6 +7,7 @@ from typing import Any, Callable
 import jax
 import jax.numpy as jnp
 
+from a2a_jax import rng
 from a2a_jax.diffusion.sampling import add_noise, velocity
 from a2a_jax.diffusion.schedule import NoiseSchedule
 
@@ -17,7 +18,7 @@ def draw_noise(key: jax.Array, schedule: NoiseSchedule, shape: tuple[int, ...]) 
     """(t (B,) int32 ~ U{0, ..., T−1}, ε ~ N(0, 1) float32 of ``shape``) for a batch of ``shape[0]`` clips."""
     k_t, k_noise = jax.random.split(key)
     return (jax.random.randint(k_t, (shape[0],), 0, schedule.num_train_timesteps),
-            jax.random.normal(k_noise, shape, jnp.float32))
+            rng.normal(k_noise, shape, jnp.float32))
 
 
 def diffusion_loss(

@@ -43,6 +43,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from a2a_jax import rng
 from a2a_jax.config import setting
 from a2a_jax.diffusion.schedule import NoiseSchedule
 
@@ -193,7 +194,7 @@ def ddim_timesteps(
 
 def _ddim_update(schedule, x, eps, t, t_prev, key, final_alpha_cumprod, eta):
     """One sampler step after ε̂: fresh noise from ``key`` when ``eta > 0``, then ``ddim_step``."""
-    noise = jax.random.normal(key, x.shape, x.dtype) if eta > 0 else None
+    noise = rng.normal(key, x.shape, x.dtype) if eta > 0 else None
     return ddim_step(schedule, x, eps, t, t_prev, eta=eta, noise=noise, final_alpha_cumprod=final_alpha_cumprod)
 
 
@@ -326,7 +327,7 @@ def _lcm(eps_fn: EpsFn, schedule: NoiseSchedule, x_T: jax.Array, cond: Any, samp
     if noise is None and num_steps > 1:
         if key is None:
             raise ValueError(f"LCM with {num_steps} steps re-noises between steps: pass key (or noise)")
-        noise = jnp.stack([jax.random.normal(jax.random.fold_in(key, i), x_T.shape, x_T.dtype)
+        noise = jnp.stack([rng.normal(jax.random.fold_in(key, i), x_T.shape, x_T.dtype)
                            for i in range(num_steps - 1)])
     if noise is not None and tuple(noise.shape) != (num_steps - 1, *x_T.shape):
         raise ValueError(f"noise must be {(num_steps - 1, *x_T.shape)}, got {tuple(noise.shape)}")
@@ -367,7 +368,7 @@ def continued_denoising(
     if guidance is not None:
         eps_fn = classifier_free_guidance(eps_fn, guidance, null_cond)
     k_noise, k_sample = jax.random.split(key)
-    x_t = add_noise(schedule, x0, jax.random.normal(k_noise, x0.shape, x0.dtype), noise_level)
+    x_t = add_noise(schedule, x0, rng.normal(k_noise, x0.shape, x0.dtype), noise_level)
     ts = np.round(noise_level * np.arange(num_steps, 0, -1) / num_steps).astype(np.int32)
     prev = np.append(ts[1:], -1).astype(np.int32)
     x = ddim_loop(eps_fn, schedule, x_t, cond, ts, prev, eta=eta, key=k_sample, final_alpha_cumprod=1.0, jit=jit)

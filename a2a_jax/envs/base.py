@@ -101,7 +101,7 @@ class BackendConfig:
     envs (H200, drawer-open, 4,096 envs: 68,893 env steps/s; C MuJoCo on that host's CPU: 3,665 per
     process at 1 env), a batch none of the paper's protocols steps (docs/envs.md)."""
 
-    backend: str = setting("mujoco", choices=BACKENDS)
+    backend: str = setting("mujoco", choices=BACKENDS)  # "mujoco" (C MuJoCo on the host) or "mjx" (MJX on the JAX device)
     threads: int = setting(0, min=0)  # mujoco: host threads stepping the envs (0: one per core)
 
 

@@ -28,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from a2a_jax import rng
 from a2a_jax.composition import CompositionConfig
 from a2a_jax.config import setting
 from a2a_jax.diffusion.sampling import SamplerConfig, continued_denoising
@@ -77,7 +78,7 @@ class VideoGenerator(ComposedVideoModel):
         first_frames = np.asarray(first_frames)
         self._check(first_frames, tasks)
         latent = self.codec.encode(jnp.asarray(first_frames)[:, None])[:, 0]
-        x_T = jax.random.normal(key, (len(first_frames), self.frames, *self.latent_hw, latent.shape[-1]), jnp.float32)
+        x_T = rng.normal(key, (len(first_frames), self.frames, *self.latent_hw, latent.shape[-1]), jnp.float32)
         return self._video(first_frames, self._free(x_T, self.cond(latent, tasks), jax.random.fold_in(key, 1)))
 
     def continued(self, clips: np.ndarray, tasks: Sequence[str], key: jax.Array) -> tuple[np.ndarray, np.ndarray]:

@@ -34,6 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh
 
+from a2a_jax import rng
 from a2a_jax.composition import CompositionConfig, ScoreModel, composed_eps_fn, composed_frames, sharded_score_model
 from a2a_jax.config import ConfigError
 from a2a_jax.diffusion.sampling import SamplerConfig, sample
@@ -147,7 +148,7 @@ class VideoPlanner(ComposedVideoModel):
         if len(self.tasks) != B:
             raise ValueError(f"planner was built for {len(self.tasks)} envs, got {B} frames")
         latent = self.codec.encode(shard_batch(frames[:, None], self.mesh))[:, 0]
-        x_T = jax.random.normal(key, (B, self.frames, *self.latent_hw, latent.shape[-1]), jnp.float32)
+        x_T = rng.normal(key, (B, self.frames, *self.latent_hw, latent.shape[-1]), jnp.float32)
         x_T = shard_batch(x_T, self.mesh)
         x0 = self._sample(x_T, self.cond(latent, self.tasks), jax.random.fold_in(key, 1))[:, self.lead:]  # drop the regenerated observation frame(s)
         return np.asarray(self.codec.decode(x0))

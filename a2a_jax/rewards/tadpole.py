@@ -41,6 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh
 
+from a2a_jax import rng
 from a2a_jax.composition import CompositionConfig, EpsPairFn, ScoreModel, _check_pair, _models_for, compose, eps_pairs
 from a2a_jax.config import setting
 from a2a_jax.diffusion.sampling import add_noise
@@ -139,7 +140,7 @@ def episode_noise(cfg: TadpoleConfig, key: jax.Array, n_envs: int, n_windows: in
         raise ValueError("TadpoleConfig.noise_level is None: resolve it first (resolve_noise_level)")
     k_t, k_eps = jax.random.split(key)
     t = jax.random.randint(k_t, (n_envs,), cfg.noise_level, cfg.noise_level + cfg.noise_range)
-    noise = jax.random.normal(k_eps, (n_envs, n_windows, cfg.context_window) + tuple(frame_shape))
+    noise = rng.normal(k_eps, (n_envs, n_windows, cfg.context_window) + tuple(frame_shape))
     return t, noise
 
 

@@ -41,6 +41,7 @@ import optax
 from flax import struct
 from jax.sharding import NamedSharding
 
+from a2a_jax import rng
 from a2a_jax.checkpoints import Checkpoints, RunKind, resume
 from a2a_jax.config import ConfigError, setting
 from a2a_jax.data.latents import LATENT_RGB, LatentClips, load_latent_cache, save_latent_cache, synthetic_clips
@@ -295,7 +296,7 @@ def sample_clips(params, frame, text, key, schedule: NoiseSchedule, *, model: In
     """Samples (``sampler``: DDIM or LCM) of the F future latents given the conditioning frame (B, h, w, 4) and text."""
     c = model.config
     k_init, k_sample = jax.random.split(key)
-    x_T = jax.random.normal(k_init, (frame.shape[0], c.frames, c.latent_size, c.latent_size, c.latent_channels))
+    x_T = rng.normal(k_init, (frame.shape[0], c.frames, c.latent_size, c.latent_size, c.latent_channels))
     return sample(eps_fn(model, params, schedule), schedule, x_T, {"frame": frame, "text": text}, sampler, null_cond=drop_text,
                   key=k_sample)
 

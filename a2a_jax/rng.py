@@ -1,0 +1,22 @@
+"""Random draws that compile fast: the same values as ``jax.random``, drawn flat and reshaped.
+
+With JAX's default ``jax_threefry_partitionable=True``, ``jax.random.normal(key, shape)`` hashes
+an iota over ``shape``; for the N-d shapes of video latents, XLA's CPU backend compiles that for
+seconds: a (2, 12, 8, 16, 16, 4) draw took 8.2 s to compile on a 2-core CPU, the same 196,608
+values drawn flat 0.8 s (``bench/cpu_programs.py``). The partitionable counter is the element's
+linear index, so a flat draw reshaped gives identical values (``tests/test_diffusion.py``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+
+
+def normal(key: jax.Array, shape: Sequence[int] = (), dtype=jnp.float32) -> jax.Array:
+    """``jax.random.normal(key, shape, dtype)``, value for value, drawn as one flat vector."""
+    shape = tuple(shape)
+    return jax.random.normal(key, (math.prod(shape),), dtype).reshape(shape)
