@@ -1,4 +1,5 @@
-"""Random draws that compile fast: the same values as ``jax.random``, drawn flat and reshaped.
+"""Normal draws of video latents and noise that compile fast: the same values as ``jax.random.normal``,
+drawn flat and reshaped. (Small draws, TD-MPC's action noise and the envs' resets, keep ``jax.random``.)
 
 With JAX's default ``jax_threefry_partitionable=True``, ``jax.random.normal(key, shape)`` hashes
 an iota over ``shape``; for the N-d shapes of video latents, XLA's CPU backend compiles that for

@@ -14,7 +14,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 # the layer of each first-level part of a2a_jax, bottom first; a module may import its own layer and below
 LAYERS = (
-    ("shared", ("config", "errors", "parallel", "progress", "runtime", "run_folder", "checkpoints", "train_loop", "video",
+    ("shared", ("config", "errors", "parallel", "progress", "rng", "runtime", "run_folder", "checkpoints", "train_loop", "video",
                 "tables", "pretrained", "weights", "grid")),
     ("envs", ("envs", "prompts")),  # prompts: the task table the env registry reads
     ("data", ("data",)),

@@ -12,8 +12,6 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-from a2a_jax import rng
-
 _orth = nn.initializers.orthogonal()
 
 
@@ -99,7 +97,7 @@ class TOLD:
         mu = jnp.tanh(self._apply(params, "pi", z))
         if std <= 0:
             return mu
-        x = mu + jnp.clip(std * rng.normal(key, mu.shape), -0.3, 0.3)
+        x = mu + jnp.clip(std * jax.random.normal(key, mu.shape), -0.3, 0.3)
         clamped = jnp.clip(x, -1.0 + 1e-6, 1.0 - 1e-6)
         return x - jax.lax.stop_gradient(x) + jax.lax.stop_gradient(clamped)
 

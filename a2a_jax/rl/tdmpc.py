@@ -38,7 +38,6 @@ import optax
 from flax import struct
 from jax.sharding import Mesh
 
-from a2a_jax import rng
 from a2a_jax.config import ConfigError, setting
 from a2a_jax.models.told import TOLD
 from a2a_jax.parallel import check_divisible, constrain_batch
@@ -326,7 +325,7 @@ def plan_one(told: TOLD, params, obs, prev_mean, t0, std_floor, key, *, horizon:
     def iteration(carry, k):
         mean, std, _, _, _ = carry
         k_a, k_v = jax.random.split(k)
-        noise = rng.normal(k_a, (horizon, cfg.num_samples, adim))
+        noise = jax.random.normal(k_a, (horizon, cfg.num_samples, adim))
         actions = jnp.clip(mean[:, None] + std[:, None] * noise, -1.0, 1.0)
         actions = jnp.concatenate([actions, pi_actions], 1)
         value = jnp.nan_to_num(estimate_value(told, params, z_all, actions, k_v), nan=0.0)
@@ -345,7 +344,7 @@ def plan_one(told: TOLD, params, obs, prev_mean, t0, std_floor, key, *, horizon:
     pick = jax.random.choice(k_pick, cfg.num_elites, p=score)
     action = elite_actions[0, pick]
     if not eval_mode:
-        action = action + last_std[0] * rng.normal(k_noise, (adim,))
+        action = action + last_std[0] * jax.random.normal(k_noise, (adim,))
     full_mean = jnp.zeros_like(prev_mean).at[:horizon].set(mean)
     return action, full_mean
 

@@ -25,7 +25,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from a2a_jax import rng
 from a2a_jax.envs.base import BackendConfig, Env, State, check_backend, finite, freeze
 from a2a_jax.envs.dmc import check_task, tasks
 from a2a_jax.envs.dmc import reset as reset_lib
@@ -111,7 +110,7 @@ class DmcEnv(Env):
         k_yaw, k_vel, k_act = jax.random.split(key, 3)
         qpos = jnp.asarray(mj.qpos0, jnp.float32).at[3:7].set(
             reset_lib.heading_quat(jax.random.uniform(k_yaw, (), maxval=2 * jnp.pi)))
-        qvel = zeros_v.at[jnp.array([0, 1, 5])].set(2 * rng.normal(k_vel, (3,)))
+        qvel = zeros_v.at[jnp.array([0, 1, 5])].set(2 * jax.random.normal(k_vel, (3,)))
         low, high = mj.actuator_ctrlrange[:, 0], mj.actuator_ctrlrange[:, 1]
         act = jax.random.uniform(k_act, (mj.na,), minval=low, maxval=high)
         return qpos, qvel, act
