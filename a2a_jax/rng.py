@@ -3,13 +3,12 @@ drawn flat and reshaped. (Small draws, TD-MPC's action noise and the envs' reset
 
 With JAX's default ``jax_threefry_partitionable=True``, ``jax.random.normal(key, shape)`` hashes
 an iota over ``shape``; for the N-d shapes of video latents, XLA's CPU backend compiles that for
-seconds: a (2, 12, 8, 16, 16, 4) draw took 8.2 s to compile on a 2-core CPU, the same 196,608
-values drawn flat 0.8 s (``bench/cpu_programs.py``). The partitionable counter is the element's
+seconds: a (2, 12, 8, 16, 16, 4) draw took 6.3 s to compile on one core of a 2-core CPU, the same
+196,608 values drawn flat 0.7 s (``bench/cpu_programs.py``). The partitionable counter is the element's
 linear index, so a flat draw reshaped gives identical values (``tests/test_diffusion.py``). A
-program around the draw may still fuse and round its own arithmetic differently: the in-domain
-model's training step can then round differently (the tiny config's, jitted without the trainer's
-XLA options: parameters within 9e-5 after 3 steps), so
-trained models differ in their last digits, not in distribution.
+program around the draw may still fuse, and so round, its own arithmetic differently (the tiny
+in-domain model's training step, jitted without the trainer's XLA options: parameters within 9e-5
+after 3 steps), so trained models can differ in their last digits, not in distribution.
 """
 
 from __future__ import annotations

@@ -79,10 +79,9 @@ def main() -> None:
 
     rows = [["what", "cells", "seconds", "cells/s", "note"]]
 
-    def add(*new: list[str]) -> None:  # kept for the table, and printed now: a run stopped at a limit still shows it
-        for row in new:
-            rows.append(row)
-            print("| " + " | ".join(row) + " |", flush=True)
+    def add(row: list[str]) -> None:  # kept for the table, and printed now: a run stopped at a limit still shows it
+        rows.append(row)
+        print("| " + " | ".join(row) + " |", flush=True)
 
     print(f"device: {device()}", flush=True)
     t0 = time.perf_counter()
@@ -97,10 +96,10 @@ def main() -> None:
     n = 4 * args.cells
     wall, per = grid_seconds(n, 0.0, GridConfig(address=address, workers=1))
     add([f"{n} empty cells, 1 worker", str(n), f"{wall:.2f}", f"{1 / per:.0f}",
-                 f"overhead per cell {per * 1e3:.1f} ms (first to last cell done)"])
+         f"overhead per cell {per * 1e3:.1f} ms (first to last cell done)"])
     here, _ = grid_seconds(args.cells, args.cell_s, GridConfig(workers=1))
     add([f"busy cells ({args.cell_s:g} s), this process", str(args.cells), f"{here:.2f}",
-                 f"{args.cells / here:.2f}", "no Ray"])
+         f"{args.cells / here:.2f}", "no Ray"])
     for name, grid in (("1 local Ray worker", GridConfig(address=address, workers=1)),
                        ("2 local Ray workers", GridConfig(workers=2))):  # 2: pinned to a core each
         add(busy_row(name, args, grid, here))
@@ -127,7 +126,7 @@ def main() -> None:
 EVAL_PLAN_TASKS = ("reach", "door-close", "drawer-close", "button-press")
 
 
-def eval_plan_rows(tasks: int, gpus_per_cell: float, add: Callable[..., None]) -> None:
+def eval_plan_rows(tasks: int, gpus_per_cell: float, add: Callable[[list[str]], None]) -> None:
     """eval-plan's tiny grid on ``tasks`` tasks (2 cells each) in this process and on Ray: 2 local
     workers, or with ``gpus_per_cell`` (e.g. 0.5 on one card) 1 worker of a whole card and
     2 workers of that share each."""

@@ -72,12 +72,12 @@ def main() -> None:
                   min_snr_gamma=cfg.min_snr_gamma, microbatches=args.microbatches)
     t0 = time.perf_counter()
     lowered = train_step.lower(state, latents, text, schedule, seed, **static)
+    step = lowered.compile()  # the timed steps run this program (a jit call would compile it again)
+    compile_s = time.perf_counter() - t0
     # the cost analysis does not count inside the parts' scan (0 FLOPs in 4 parts on an H200): count
     # the same batch's one-part program, the same arithmetic
     step_flops = _flops(lowered if args.microbatches == 1 else
                         train_step.lower(state, latents, text, schedule, seed, **{**static, "microbatches": 1}))
-    step = lowered.compile()  # the timed steps run this program (a jit call would compile it again)
-    compile_s = time.perf_counter() - t0
     for _ in range(2):
         state, metrics = step(state, latents, text, schedule, seed)
     jax.block_until_ready(metrics)

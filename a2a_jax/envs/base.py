@@ -105,14 +105,13 @@ class BackendConfig:
     threads: int = setting(0, min=0)  # mujoco: host threads stepping the envs (0: one per core)
 
 
-def check_backend(name: str) -> str:
-    """``name`` if it is a physics backend; one line naming the valid ones otherwise."""
+def check_backend(name: str) -> None:
+    """Refuses, in one line naming the valid ones, a ``name`` that is not a physics backend."""
     from a2a_jax.errors import UserError
 
     if name not in BACKENDS:
         raise UserError(f"physics.backend {name!r} is not one of {', '.join(BACKENDS)}; set physics.backend=mujoco "
                         "(C MuJoCo on the host) or mjx (MJX on the JAX device)")
-    return name
 
 
 def finite(data) -> jax.Array:
